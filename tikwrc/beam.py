@@ -54,6 +54,17 @@ def element_mass(mass_per_length, length) -> np.ndarray:
     return (m * l / 420.0)[..., None, None] * np.moveaxis(np.array(rows), (0, 1), (-2, -1))
 
 
+def element_lumped_mass(mass_per_length, length) -> np.ndarray:
+    """Diagonal (HRZ) lumped mass of a Hermite element: the consistent diagonal scaled so the
+    translations carry the element's mass, ``m L/2`` each, and the rotations ``m L³/78``
+    (Hinton, Rock & Zienkiewicz 1976)."""
+    consistent = element_mass(mass_per_length, length)
+    diagonal = np.diagonal(consistent, axis1=-2, axis2=-1)
+    scale = (np.asarray(mass_per_length, dtype=float) * np.asarray(length, dtype=float)
+             / (diagonal[..., 0] + diagonal[..., 2]))
+    return (scale[..., None] * diagonal)[..., None] * np.eye(4)
+
+
 def band_to_sparse(band: np.ndarray) -> sp.csr_matrix:
     """Symmetric sparse matrix from a lower band ``band[i, k] = A[i, i - k]``."""
     n = band.shape[0]
@@ -102,6 +113,7 @@ class Beam:
     elem_mass: np.ndarray
     node_x: np.ndarray
     constrained: np.ndarray
+    lumped_mass: bool = False
 
     @property
     def n_dof(self) -> int:
@@ -144,8 +156,10 @@ class Beam:
         return self._constrain(self._assemble_band(local), diagonal=1.0)
 
     def mass_band(self) -> np.ndarray:
-        """Lower band of the consistent M with supports applied (constrained rows/columns → 0)."""
-        local = element_mass(self.elem_mass, self.elem_length)
+        """Lower band of M — consistent, or HRZ-lumped with ``lumped_mass`` — with supports
+        applied (constrained rows/columns → 0)."""
+        element = element_lumped_mass if self.lumped_mass else element_mass
+        local = element(self.elem_mass, self.elem_length)
         return self._constrain(self._assemble_band(local), diagonal=0.0)
 
     def _constrain(self, band: np.ndarray, diagonal: float) -> np.ndarray:
@@ -225,8 +239,10 @@ def build_beam(
     mass_per_length: list[float] | np.ndarray,
     elements_per_span: int | list[int],
     continuous: bool = False,
+    lumped_mass: bool = False,
 ) -> Beam:
-    """Mesh a bridge of one or more spans (properties per span; scalars broadcast)."""
+    """Mesh a bridge of one or more spans (properties per span; scalars broadcast); HRZ-lumped
+    mass with ``lumped_mass``, consistent otherwise."""
     spans = np.atleast_1d(np.asarray(span_lengths, dtype=float))
     n_spans = len(spans)
     e_mod = np.broadcast_to(np.asarray(elastic_modulus, dtype=float), (n_spans,))
@@ -268,4 +284,5 @@ def build_beam(
         elem_mass=mass[elem_span_arr].copy(),
         node_x=np.asarray(node_x, dtype=float),
         constrained=constrained,
+        lumped_mass=bool(lumped_mass),
     )

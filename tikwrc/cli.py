@@ -103,8 +103,8 @@ def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: s
         no_plots: bool) -> None:
     """Run SCENARIO (a TOML file or a shipped scenario's name); write summary.json, history.csv, plots."""
     from .runtime import BackendError
+    from .runner import SolverChoiceError, write_outputs
     from .runner import run as run_model
-    from .runner import write_outputs
 
     try:
         model, path = _load(scenario, overrides)
@@ -114,7 +114,7 @@ def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: s
     progress = _LazyProgress(f"{model.scenario.name[:40]}")
     try:
         result = run_model(model, solver=solver, arch=arch, progress=progress)
-    except BackendError as err:
+    except (BackendError, SolverChoiceError) as err:
         _fail(str(err))
     finally:
         progress.close()
@@ -148,7 +148,10 @@ def validate(scenario: str, overrides: tuple[str, ...]) -> None:
     click.echo(f"  bridge: {len(sys_.beam.span_lengths)} span(s), {sys_.beam.length:g} m, "
                f"{sys_.beam.n_elements} elements; f = {', '.join(f'{f:.3f}' for f in model.frequencies[:3])} Hz")
     click.echo(f"  vehicles: {len(sys_.vehicles)}, axles: {sys_.n_axles}, DOFs: {sys_.n_dof}")
-    click.echo(f"  {model.settings.steps} steps of {model.settings.dt:g} s ({model.duration:g} s)")
+    click.echo(f"  {model.settings.steps} steps of {model.settings.dt:g} s ({model.duration:g} s), "
+               f"scheme {model.settings.scheme}, {model.scenario.bridge.mass} mass")
+    if model.stability is not None:
+        click.echo(f"  stability limit: {model.stability.describe()}")
 
 
 def _band(text: str) -> tuple[float, float]:

@@ -66,6 +66,8 @@ class SolverSettings:
     steps: int
     newmark: Newmark = Newmark()
     scheme: str = "newmark"
+    psi: float = 0.5
+    phi: float = 0.5
     cg_tolerance: float = 1e-10
     cg_max_iterations: int = 50
     contact_max_iterations: int = 20
@@ -91,6 +93,40 @@ def _vehicle_csr(system: CoupledSystem, a0: float, a1: float) -> tuple[np.ndarra
         if len(cols):
             values[:, j] = np.asarray(mat.tocsr()[rows, cols]).ravel()
     return pattern.indptr.astype(np.int32), (cols + system.n_beam).astype(np.int32), values
+
+
+EXPLICIT = ("zhai", "central_difference")
+
+
+def mass_factors(band_m: np.ndarray, constrained: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """LDLᵀ of the beam's mass band (supports given a unit diagonal) in the kernel's layout:
+    ``fac[i, k] = L(i, i−k)`` with three zero rows past the end, and ``1/D``."""
+    from scipy.linalg import cholesky_banded
+
+    band = band_m.copy()
+    band[constrained, 0] = 1.0
+    n, width = band.shape
+    packed = np.zeros((width, n))  # LAPACK lower storage: ab[k, j] = M[j + k, j]
+    for k in range(width):
+        packed[k, :n - k] = band[k:, k]
+    lower = cholesky_banded(packed, lower=True)
+    diagonal = lower[0]
+    fac = np.zeros((n + 3, width))
+    for k in range(1, width):
+        # L(j + k, j) = chol(j + k, j) / chol(j, j), stored at row j + k
+        fac[k:n, k] = lower[k, :n - k] / diagonal[:n - k]
+    return fac, 1.0 / diagonal ** 2
+
+
+def vehicle_mass_inverse(system: CoupledSystem) -> sp.csr_matrix:
+    """Block-diagonal M⁻¹ of the vehicles (each vehicle's mass matrix inverted whole)."""
+    blocks = [np.linalg.inv(v.mass) for v in system.vehicles if v.n_dof > 0]
+    if not blocks:
+        return sp.csr_matrix((0, 0))
+    inverse = sp.block_diag(blocks, format="csr")
+    inverse.eliminate_zeros()
+    inverse.sort_indices()
+    return inverse
 
 
 def _pad(a: np.ndarray, dtype) -> np.ndarray:
@@ -146,6 +182,7 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     par[L.PAR_GRID_X0], par[L.PAR_GRID_DX] = grid_x0, grid_dx
     hht_c = scheme.alpha / (1.0 + scheme.alpha)
     par[L.PAR_MSCALE], par[L.PAR_HHT_C], par[L.PAR_HHT_CM] = scheme.mass_scale, hht_c, hht_c * scheme.mass_scale
+    par[L.PAR_PSI], par[L.PAR_PHI] = settings.psi, settings.phi
     ipar = np.zeros(L.N_IPAR, dtype=np.int32)
     ipar[L.IPAR_PROFILE_MODE], ipar[L.IPAR_NGRID] = mode, grid.shape[1]
     ipar[[L.IPAR_NB, L.IPAR_NV, L.IPAR_NAX, L.IPAR_NEL, L.IPAR_NPROBE, L.IPAR_NREC, L.IPAR_NTERMS,
@@ -168,6 +205,11 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     bst = np.zeros((batch, L.N_BST))
     bst[:, L.BST_FIRST_SEPARATION] = -1.0
     n_ch = L.history_channels(len(probes.x), len(probes.wheels))
+    fac, dinv = np.zeros((batch, nb + 3, 4)), np.zeros((batch, nb))
+    if settings.scheme in EXPLICIT:  # fac/dinv hold M's factors; the sprung CSR holds the vehicles' M⁻¹
+        mass_fac, mass_dinv = mass_factors(band_m, beam.constrained)
+        fac[:], dinv[:] = mass_fac, mass_dinv
+        sprung = vehicle_mass_inverse(system)
     return dict(
         par=par, ipar=ipar, bkm=np.stack([band_khat, band_k, band_m]), free=beam.free,
         egeo=np.stack([beam.elem_x0, beam.elem_length], axis=-1), edof=beam.elem_dof.astype(np.int32),
@@ -176,7 +218,7 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
         scol=_pad(sprung.indices + nb, np.int32), sval=_pad(sprung.data, float),
         load=system.vehicle_loads(), dweight=dweight, axf=axf, axi=axi.astype(np.int32),
         pn=p_shape, pdof=beam.elem_dof[p_elem].astype(np.int32), rec=_pad(probes.wheels, np.int32),
-        prof=prof, grid=grid, fac=np.zeros((batch, nb + 3, 4)), dinv=np.zeros((batch, nb)),
+        prof=prof, grid=grid, fac=fac, dinv=dinv,
         delta=np.zeros((batch, nb, 4)),
         axw=np.zeros((batch, system.n_axles, L.N_AXW)), axs=axs,
         bst=bst, hist=np.zeros((batch, chunk, n_ch)), **vectors,
@@ -243,6 +285,8 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
 
     if current_arch() is None:
         raise RuntimeError("call tikwrc.runtime.init() before simulate()")
+    if settings.scheme in EXPLICIT:
+        from .explicit_stepper import SCHEME_CODES, advance_explicit
     profiles = [system.profile] if profiles is None else list(profiles)
     systems = [dataclasses.replace(system, profile=p) for p in profiles]
     states = [initial_state(s) for s in systems]
@@ -266,7 +310,10 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
         while done < total:
             chunk = max(1, min(chunk, total - done, capacity))
             started = time.perf_counter()
-            advance(*args, done, chunk, parallel_samples, settings.scheme == "hht")
+            if settings.scheme in EXPLICIT:
+                advance_explicit(*args, done, chunk, parallel_samples, SCHEME_CODES[settings.scheme])
+            else:
+                advance(*args, done, chunk, parallel_samples, settings.scheme == "hht")
             rows = device["hist"].to_numpy()[:, :chunk]
             elapsed = time.perf_counter() - started
             timings.append((chunk, elapsed))

@@ -32,10 +32,11 @@ N_AXS = 3
 # float parameters ``par``
 # (PAR_ALPHA, PAR_BETA: Rayleigh's; PAR_MSCALE = 1/(1+α_HHT), PAR_HHT_C = α/(1+α),
 # PAR_HHT_CM = α/(1+α)²: HHT-α's, 1, 0, 0 for Newmark)
+# (PAR_PSI, PAR_PHI: Zhai's ψ, φ)
 (PAR_DT, PAR_SPEED, PAR_A0, PAR_A1, PAR_A2, PAR_A3, PAR_A4, PAR_A5, PAR_A6, PAR_A7,
  PAR_ALPHA, PAR_BETA, PAR_CG_TOL, PAR_LENGTH, PAR_GRID_X0, PAR_GRID_DX, PAR_MSCALE, PAR_HHT_C,
- PAR_HHT_CM) = range(19)
-N_PAR = 19
+ PAR_HHT_CM, PAR_PSI, PAR_PHI) = range(21)
+N_PAR = 21
 
 # integer parameters ``ipar``
 (IPAR_NB, IPAR_NV, IPAR_NAX, IPAR_NEL, IPAR_NPROBE, IPAR_NREC, IPAR_NTERMS, IPAR_CG_MAX,

@@ -19,7 +19,8 @@ from .integrator import Newmark, SolverSettings
 from .irregularity import (Profile, ProfileError, SineProfile, for_kernels, measured_profile, psd_from_csv,
                            psd_model, random_profile, smooth, tabulate)
 from .recording import Probes, default_probes
-from .scenario import Scenario, VehicleSpec
+from .scenario import EXPLICIT_SCHEMES, Scenario, VehicleSpec
+from .stability import StabilityLimit
 from .system import CoupledSystem, couple
 from .trains import TrainError, named_train, named_vehicle, place
 from .vehicle import CarParameters, Vehicle, car, moving_force, sprung_load, sprung_mass, two_mass
@@ -38,6 +39,8 @@ class Model:
     settings: SolverSettings
     probes: Probes
     frequencies: np.ndarray
+    #: an explicit scheme's stability limit for this model (None for the implicit schemes)
+    stability: StabilityLimit | None = None
 
     @property
     def duration(self) -> float:
@@ -66,7 +69,8 @@ def build_vehicle(spec: VehicleSpec) -> Vehicle:
 
 def build_beam_from(scenario: Scenario) -> Beam:
     b = scenario.bridge
-    return build_beam(b.spans, b.E, b.I, b.mass_per_length, b.elements_per_span, b.continuous)
+    return build_beam(b.spans, b.E, b.I, b.mass_per_length, b.elements_per_span, b.continuous,
+                      lumped_mass=b.mass == "lumped")
 
 
 def build_profile(scenario: Scenario, track: tuple[float, float], travel: tuple[float, float],
@@ -197,12 +201,33 @@ def build(scenario: Scenario) -> Model:
             raise scenario.error(f"output.wheels[{j}]", f"wheel {w} does not exist (the run has {system.n_axles} "
                                                         f"axles, numbered from 0)")
     settings = SolverSettings(
-        dt=solver.dt, steps=steps, scheme=solver.scheme,
+        dt=solver.dt, steps=steps, scheme=solver.scheme, psi=solver.psi, phi=solver.phi,
         newmark=Newmark(gamma=solver.gamma, beta=solver.beta, alpha=solver.alpha),
         cg_tolerance=solver.cg_tolerance, cg_max_iterations=solver.cg_max_iterations,
         contact_max_iterations=solver.contact_max_iterations, preconditioner=solver.preconditioner)
     probes = default_probes(system, scenario.output.probes, scenario.output.wheels)
-    return Model(scenario=scenario, system=system, settings=settings, probes=probes, frequencies=freqs)
+    limit = _check_explicit(scenario, system, settings, keys) if solver.scheme in EXPLICIT_SCHEMES else None
+    return Model(scenario=scenario, system=system, settings=settings, probes=probes, frequencies=freqs,
+                 stability=limit)
+
+
+def _check_explicit(scenario: Scenario, system: CoupledSystem, settings: SolverSettings,
+                    keys: list[str]) -> StabilityLimit:
+    """An explicit scheme needs a mass on every DOF and a step under its stability limit."""
+    from .stability import stability_limit
+
+    for i, v in enumerate(system.vehicles):
+        if v.n_dof and np.any(np.linalg.eigvalsh(v.mass) <= 0.0):
+            key = keys[i].rsplit(".", 1)[0] if keys[i] != "train.position" else "train"
+            raise scenario.error(key, f"{v.name}: a massless DOF (a sprung_load wheel) has no equation of "
+                                      f"motion for scheme = {settings.scheme!r}; use an implicit scheme "
+                                      f"(newmark, hht) or give the wheel a mass (sprung_mass, two_mass)")
+    limit = stability_limit(system, settings)
+    if settings.dt > limit.dt:
+        raise scenario.error("solver.dt", f"{settings.dt:g} s is above the stability limit of scheme "
+                                          f"{settings.scheme!r} for this model, {limit.describe()}; use "
+                                          f"dt <= {limit.dt:.4g} s (or a modal bridge, or an implicit scheme)")
+    return limit
 
 
 def _first_distinct(freqs: np.ndarray) -> tuple[float, float]:

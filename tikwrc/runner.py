@@ -16,6 +16,10 @@ _log = logging.getLogger(__name__)
 SOLVERS = ("cg", "direct")
 
 
+class SolverChoiceError(ValueError):
+    """A linear solver that the run cannot use."""
+
+
 def run(model: Model, solver: str | None = None, arch: str = "cpu",
         progress: ProgressCallback | None = None) -> Result:
     """Run ``model`` with the Taichi PCG solver (``cg``) or the scipy reference (``direct``).
@@ -24,7 +28,10 @@ def run(model: Model, solver: str | None = None, arch: str = "cpu",
     """
     solver = solver or model.scenario.solver.linear_solver
     if solver not in SOLVERS:
-        raise ValueError(f"unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}")
+        raise SolverChoiceError(f"unknown solver {solver!r}; choose one of {', '.join(SOLVERS)}")
+    if solver == "direct" and model.stability is not None:
+        raise SolverChoiceError(f"--solver direct is the implicit schemes' reference; scheme "
+                         f"{model.settings.scheme!r} is explicit")
     started = time.perf_counter()
     used_arch = None
     if solver == "cg":

@@ -37,6 +37,7 @@ class BridgeSpec:
     continuous: bool = False
     damping_ratio: float = 0.0
     damping_frequencies: tuple[float, float] | None = None
+    mass: str = "consistent"
 
 
 @dataclass(frozen=True)
@@ -108,6 +109,8 @@ class SolverSpec:
     beta: float = 0.25
     gamma: float = 0.5
     alpha: float = 0.0
+    psi: float = 0.5
+    phi: float = 0.5
     linear_solver: str = "cg"
     gravity: float = 9.81
     cg_tolerance: float = 1e-10
@@ -161,7 +164,9 @@ VEHICLE_TYPES: dict[str, dict[str, str]] = {
                  "suspension_damping": NON_NEGATIVE, "contact_stiffness": POSITIVE},
     "car": CAR_KEYS,
 }
-SCHEMES = ("newmark", "hht")
+SCHEMES = ("newmark", "hht", "zhai", "central_difference")
+EXPLICIT_SCHEMES = ("zhai", "central_difference")
+MASS_MATRICES = ("consistent", "lumped")
 #: HHT-α's α when the scenario gives none (Abaqus's default for moderate dissipation)
 HHT_ALPHA_DEFAULT = -0.05
 LINEAR_SOLVERS = ("cg", "direct")
@@ -326,6 +331,7 @@ def _parse_bridge(t: _Table) -> BridgeSpec:
         continuous=t.boolean("continuous", False),
         damping_ratio=t.number("damping_ratio", 0.0, low=0.0, high=0.99),
         damping_frequencies=freqs,
+        mass=t.string("mass", "consistent", choices=MASS_MATRICES),
     )
     t.finish()
     return spec
@@ -434,14 +440,20 @@ def _parse_solver(t: _Table) -> SolverSpec:
                                             "beta = (1 - alpha)^2 / 4); remove it")
         alpha = t.number("alpha", HHT_ALPHA_DEFAULT, low=-1.0 / 3.0, high=0.0)
         gamma, beta = 0.5 - alpha, 0.25 * (1.0 - alpha) ** 2
-    else:
+    elif scheme == "newmark":
         alpha = 0.0
         beta = t.number("beta", 0.25, check=POSITIVE)
         gamma = t.number("gamma", 0.5, low=0.5, high=1.0)
+    else:  # explicit: Newmark's constants unused
+        alpha, beta, gamma = 0.0, 0.25, 0.5
+    psi, phi = 0.5, 0.5
+    if scheme == "zhai":
+        psi = t.number("psi", 0.5, low=0.0, high=1.0)
+        phi = t.number("phi", 0.5, low=0.0, high=1.0)
     spec = SolverSpec(
         dt=t.number("dt", check=POSITIVE),
         duration=t.number("duration", None, check=POSITIVE),
-        scheme=scheme, beta=beta, gamma=gamma, alpha=alpha,
+        scheme=scheme, beta=beta, gamma=gamma, alpha=alpha, psi=psi, phi=phi,
         linear_solver=t.string("linear_solver", "cg", choices=LINEAR_SOLVERS),
         gravity=t.number("gravity", 9.81, check=NON_NEGATIVE),
         cg_tolerance=t.number("cg_tolerance", 1e-10, check=POSITIVE, high=1e-2),
@@ -449,6 +461,9 @@ def _parse_solver(t: _Table) -> SolverSpec:
         contact_max_iterations=t.integer("contact_max_iterations", 20, low=1),
         preconditioner=t.string("preconditioner", "sgs", choices=PRECONDITIONERS),
     )
+    if scheme in EXPLICIT_SCHEMES and spec.linear_solver == "direct":
+        raise t.error(t.path("linear_solver"), f"\"direct\" is the implicit schemes' reference; scheme = "
+                                               f"\"{scheme}\" is explicit and needs no linear solver")
     if scheme == "newmark" and spec.beta < 0.25 * (spec.gamma + 0.5) ** 2:
         raise t.error(t.path("beta"), f"Newmark with gamma = {spec.gamma:g} is unconditionally stable only for "
                                       f"beta >= (gamma + 1/2)^2 / 4 = {0.25 * (spec.gamma + 0.5) ** 2:g}; got {spec.beta:g}")

@@ -50,6 +50,20 @@ INT_ARRAYS = frozenset({"ipar", "edof", "vptr", "vcol", "vwheel", "sptr", "scol"
 
 
 @ti.func
+def two_band_row(S: ti.template(), i, ki, k1, k2, k3, mi, m1, m2, m3, s1, s2, s3):
+    """Row ``i`` of ``K k + M m`` by scatter over the lower bands: ``ki, mi`` this row's entries
+    of k and m, ``k1…k3, m1…m3`` the three rows before; returns row i's lower-band sum and the
+    partial sums of rows i−1, i−2, i−3 with row i's upper-band terms added (row i−3 is then
+    complete)."""
+    si = (S.bkm[BAND_K, i, 0] * ki + S.bkm[BAND_K, i, 1] * k1 + S.bkm[BAND_K, i, 2] * k2
+          + S.bkm[BAND_K, i, 3] * k3 + S.bkm[BAND_M, i, 0] * mi + S.bkm[BAND_M, i, 1] * m1
+          + S.bkm[BAND_M, i, 2] * m2 + S.bkm[BAND_M, i, 3] * m3)
+    return (si, s1 + S.bkm[BAND_K, i, 1] * ki + S.bkm[BAND_M, i, 1] * mi,
+            s2 + S.bkm[BAND_K, i, 2] * ki + S.bkm[BAND_M, i, 2] * mi,
+            s3 + S.bkm[BAND_K, i, 3] * ki + S.bkm[BAND_M, i, 3] * mi)
+
+
+@ti.func
 def hht_carry(S: ti.template(), b, row, mass_times_a):
     """HHT-α's ``G_n = −α/(1+α)² (M a_n) + α/(1+α) G_{n−1}`` on one row, kept for the next
     step and returned (see the module docstring)."""
@@ -108,12 +122,7 @@ def predictor_residual(S: ti.template(), b, hht: ti.template()):
         s_c = a1 * (x - u) - a4 * v - a5 * a
         ki = x + beta * s_c          # what K multiplies
         mi = s_m + alpha * s_c       # what M multiplies
-        si = (S.bkm[BAND_K, i, 0] * ki + S.bkm[BAND_K, i, 1] * k1 + S.bkm[BAND_K, i, 2] * k2
-              + S.bkm[BAND_K, i, 3] * k3 + S.bkm[BAND_M, i, 0] * mi + S.bkm[BAND_M, i, 1] * m1
-              + S.bkm[BAND_M, i, 2] * m2 + S.bkm[BAND_M, i, 3] * m3)
-        s1 += S.bkm[BAND_K, i, 1] * ki + S.bkm[BAND_M, i, 1] * mi
-        s2 += S.bkm[BAND_K, i, 2] * ki + S.bkm[BAND_M, i, 2] * mi
-        s3 += S.bkm[BAND_K, i, 3] * ki + S.bkm[BAND_M, i, 3] * mi
+        si, s1, s2, s3 = two_band_row(S, i, ki, k1, k2, k3, mi, m1, m2, m3, s1, s2, s3)
         gi = 0.0
         if ti.static(hht):
             gi = (S.bkm[BAND_M, i, 0] * a + S.bkm[BAND_M, i, 1] * c1 + S.bkm[BAND_M, i, 2] * c2
