@@ -70,7 +70,7 @@ def band_to_sparse(band: np.ndarray) -> sp.csr_matrix:
     n = band.shape[0]
     diagonals = [band[:, 0]]
     offsets = [0]
-    for k in range(1, band.shape[1]):
+    for k in range(1, min(band.shape[1], n)):
         diagonals += [band[k:, k], band[k:, k]]
         offsets += [-k, k]
     return sp.diags(diagonals, offsets, shape=(n, n), format="csr")
@@ -196,6 +196,30 @@ class Beam:
         dofs = self.elem_dof[e][..., None] + np.arange(4)
         n = n * self.free[dofs] * on[..., None]
         return elem, n
+
+    def coupling(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What a point at ``x`` (m) sees of the beam: element (-1 off the bridge), the DOFs it
+        couples to (…, 4) and their weights (…, 4), so that the deflection there is
+        ``Σ weights · u[dofs]`` (the support-masked shape row)."""
+        elem, shape = self.shape_at(x)
+        dofs = self.elem_dof[np.maximum(elem, 0)][..., None] + np.arange(4)
+        return elem, dofs, shape
+
+    def influence_extent(self, displacement: np.ndarray, tolerance: float) -> tuple[float, float]:
+        """x range (m) where the nodal deflections of ``displacement`` exceed ``tolerance`` of
+        their peak, widened by an element (empty, hi < lo, where none does)."""
+        node = np.abs(displacement[0::2])
+        significant = node > tolerance * node.max(initial=0.0)
+        if not np.any(significant):
+            return 1.0, 0.0
+        pad = self.elem_length.max()
+        return float(self.node_x[significant].min() - pad), float(self.node_x[significant].max() + pad)
+
+    def damping_band(self, rayleigh: tuple[float, float]) -> np.ndarray:
+        """Lower band of Rayleigh's ``C = α M + β K`` (``rayleigh = (α, β)``; K's unit diagonal at
+        the supports included, as the kernels' fused products have it)."""
+        alpha, beta = rayleigh
+        return alpha * self.mass_band() + beta * self.stiffness_band()
 
     def frequencies(self, count: int) -> np.ndarray:
         """The ``count`` lowest natural frequencies (Hz) of the supported beam."""

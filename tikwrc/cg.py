@@ -21,7 +21,7 @@ stopping test's norms ride along in the loops that produce their operands.
 
 import taichi as ti
 
-from .contact import add_contact_operator, rail_under
+from .contact import add_contact_operator, rail_under, scatter_under
 from .layout import (AXF_KH, AXI_DOF, AXS_ELEM, AXS_STATUS, AXW_PIVOT, BAND_KHAT, IPAR_CG_MAX,
                      IPAR_EXACT_PRECOND, IPAR_NAX, IPAR_NB, IPAR_NV, IPAR_PRECOND, PAR_CG_TOL,
                      PRECOND_SGS, VV_KHAT)
@@ -155,10 +155,14 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
         if S.axi[w, AXI_DOF] >= 0 and S.axs[b, w, AXS_STATUS] == 1 and e >= 0:
             kh = S.axf[w, AXF_KH]
             weight = kh - kh * kh / S.axw[b, w, AXW_PIVOT]
-            d = S.edof[e]
-            for p in ti.static(range(4)):
-                for q in ti.static(range(p + 1)):
-                    S.delta[b, d + p, p - q] += weight * S.axw[b, w, p] * S.axw[b, w, q]
+            if ti.static(S.modal):  # the diagonal of weight φφᵀ: the modal block is diagonal
+                for j in range(nb):
+                    S.delta[b, j, 0] += weight * S.psi[b, w, j] * S.psi[b, w, j]
+            else:
+                d = S.edof[e]
+                for p in ti.static(range(4)):
+                    for q in ti.static(range(p + 1)):
+                        S.delta[b, d + p, p - q] += weight * S.axw[b, w, p] * S.axw[b, w, q]
     # rows i-1, i-2, i-3: 1/D, L(i-1, i-2), L(i-1, i-3), L(i-2, i-3), y; the first rows see
     # zeros above them (the band holds no coupling to rows before the first)
     d1 = 0.0
@@ -193,13 +197,17 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
         y3 = y2
         y2 = y1
         y1 = y
-    for w in range(S.ipar[IPAR_NAX]):
-        e = S.axs[b, w, AXS_ELEM]
-        if e >= 0:
-            d = S.edof[e]
-            for p in ti.static(range(4)):
-                for k in ti.static(range(4)):
-                    S.delta[b, d + p, k] = 0.0
+    if ti.static(S.modal):
+        for j in range(nb):
+            S.delta[b, j, 0] = 0.0
+    else:
+        for w in range(S.ipar[IPAR_NAX]):
+            e = S.axs[b, w, AXS_ELEM]
+            if e >= 0:
+                d = S.edof[e]
+                for p in ti.static(range(4)):
+                    for k in ti.static(range(4)):
+                        S.delta[b, d + p, k] = 0.0
 
 
 @ti.func
@@ -261,12 +269,8 @@ def precondition_before(S: ti.template(), b, src: ti.template(), dst: ti.templat
                 for j in range(S.vptr[r], S.vptr[r + 1]):
                     tw -= S.vval[j, VV_KHAT] * S.t[b, S.vcol[j]]
             dst[b, dof] = tw
-            e = S.axs[b, w, AXS_ELEM]
-            if S.axs[b, w, AXS_STATUS] == 1 and e >= 0:
-                scale = S.axf[w, AXF_KH] / S.axw[b, w, AXW_PIVOT] * tw
-                d = S.edof[e]
-                for k in ti.static(range(4)):
-                    dst[b, d + k] += scale * S.axw[b, w, k]
+            if S.axs[b, w, AXS_STATUS] == 1:
+                scatter_under(S, b, w, S.axf[w, AXF_KH] / S.axw[b, w, AXW_PIVOT] * tw, dst)
 
 
 @ti.func

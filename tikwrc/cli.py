@@ -1,4 +1,4 @@
-"""Command line: ``tikwrc run | validate | sweep | montecarlo | scenarios | vehicles | irregularity``.
+"""Command line: ``tikwrc run | validate | sweep | montecarlo | modes | scenarios | vehicles | irregularity``.
 Parses, calls the library, reports.
 
 Errors in the input (scenario keys, ``--set`` overrides, backends) are one line on stderr and
@@ -145,8 +145,11 @@ def validate(scenario: str, overrides: tuple[str, ...]) -> None:
         _fail(str(err))
     sys_ = model.system
     click.echo(f"{path}: ok — {model.scenario.name}")
-    click.echo(f"  bridge: {len(sys_.beam.span_lengths)} span(s), {sys_.beam.length:g} m, "
-               f"{sys_.beam.n_elements} elements; f = {', '.join(f'{f:.3f}' for f in model.frequencies[:3])} Hz")
+    bridge = sys_.beam
+    reduced = f", reduced to {bridge.n_modes} modes (up to {bridge.omega[-1] / (2 * np.pi):.4g} Hz)" \
+        if model.scenario.bridge.model == "modal" else ""
+    click.echo(f"  bridge: {len(bridge.span_lengths)} span(s), {bridge.length:g} m, "
+               f"{bridge.n_elements} elements{reduced}; f = {', '.join(f'{f:.3f}' for f in model.frequencies[:3])} Hz")
     click.echo(f"  vehicles: {len(sys_.vehicles)}, axles: {sys_.n_axles}, DOFs: {sys_.n_dof}")
     click.echo(f"  {model.settings.steps} steps of {model.settings.dt:g} s ({model.duration:g} s), "
                f"scheme {model.settings.scheme}, {model.scenario.bridge.mass} mass")
@@ -411,6 +414,66 @@ def montecarlo(scenario, samples, seed, workers, batch, scheduler, resume, overr
     if outcome.interrupted:
         click.echo("interrupted: samples.csv holds the finished samples; run again with --resume", err=True)
         sys.exit(130)
+
+
+@main.command()
+@click.argument("scenario")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario value.")
+@click.option("--count", type=click.IntRange(min=1), default=None,
+              help="Modes of an FE bridge [default: up to EN 1990 A2's max(30 Hz, 1.5 f1, f3), at least 6].")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Output folder [default: out/<scenario name>].")
+def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir: Path | None) -> None:
+    """Print the bridge's natural frequencies; write modes.csv and mode_shapes.png.
+
+    A modal bridge shows the modes it runs with; an FE bridge its lowest modes, with how many a
+    modal bridge would need for EN 1990 A2."""
+    from .modal import (ModalError, en1990_max_frequency, fe_modes, modal_bridge, mode_shape_table,
+                        simply_supported_frequencies)
+    from .plotting import plot_modes
+    from .results import atomic_write_text
+
+    try:
+        model, path = _load(scenario, overrides)
+    except ScenarioError as err:
+        _fail(str(err))
+    system = model.system
+    bridge = system.beam
+    is_modal = model.scenario.bridge.model == "modal"
+    fe = bridge.fe if is_modal else bridge
+    needed = en1990_max_frequency(fe.frequencies(3))
+    if not is_modal:
+        try:
+            if count is None:
+                available = len(fe_modes(fe, max_frequency=needed)[0])
+                count = max(6, available)
+            bridge = modal_bridge(fe, count, rayleigh=system.rayleigh)
+        except ModalError as err:
+            _fail(f"{path}: --count: {err}")
+    freqs = bridge.omega / (2 * np.pi)
+    analytic = simply_supported_frequencies(fe, len(freqs))
+    kind = f"modal bridge, {bridge.n_modes} modes" if is_modal else f"FE bridge, {fe.n_elements} elements"
+    click.echo(f"{path}: {model.scenario.name} ({kind})")
+    click.echo("  mode   f (Hz)      damping" + ("    simply supported (Hz)   difference" if analytic is not None else ""))
+    for j, f in enumerate(freqs):
+        line = f"  {j + 1:4d}   {f:<10.5g}  {bridge.damping_ratios[j]:.4g}"
+        if analytic is not None:
+            line += f"     {analytic[j]:<22.5g}  {f / analytic[j] - 1:+.2e}"
+        click.echo(line)
+    enough = int(np.sum(freqs <= needed))
+    click.echo(f"  EN 1990 A2 asks for the modes up to max(30 Hz, 1.5 f1, f3) = {needed:.4g} Hz: "
+               f"{enough} mode(s) here" + ("" if freqs[-1] >= needed or not is_modal
+                                           else "; the modal bridge stops below it"))
+    out_dir = out_dir or Path("out") / path.stem
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = ["mode,frequency_hz,damping_ratio"] + [f"{j + 1},{f:.10g},{z:.6g}" for j, (f, z)
+                                                  in enumerate(zip(freqs, bridge.damping_ratios))]
+    csv = out_dir / "modes.csv"
+    atomic_write_text(csv, "\n".join(rows) + "\n")
+    x, shapes = mode_shape_table(bridge)
+    supports = np.unique(np.concatenate([fe.span_starts, [fe.length]]))
+    png = plot_modes(x, shapes, freqs, supports, out_dir, f"{model.scenario.name}: {kind}")
+    click.echo(f"  wrote {csv}, {png}")
 
 
 @main.command()

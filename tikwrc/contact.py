@@ -9,7 +9,7 @@ one sample per CPU thread or per GPU thread.
 import taichi as ti
 
 from .layout import (AXF_FORCE, AXF_KH, AXF_KHAT, AXF_SCHUR, AXF_X0, AXI_DOF, AXI_MASSLESS, AXS_ELEM,
-                     AXS_STATUS, AXW_EXT, AXW_F_PROFILE, AXW_FORCE, AXW_PIVOT, IPAR_NAX, IPAR_NEL,
+                     AXS_STATUS, AXW_EXT, AXW_F_PROFILE, AXW_FORCE, AXW_PIVOT, IPAR_NAX, IPAR_NB, IPAR_NEL,
                      IPAR_NGRID, IPAR_NTERMS, IPAR_PRECOND, IPAR_PROFILE_MODE, PAR_GRID_DX, PAR_GRID_X0,
                      PAR_LENGTH, PAR_SPEED, PRECOND_SGS, PROFILE_SINES)
 
@@ -63,8 +63,15 @@ def locate_axles(S: ti.template(), b, t):
             xi = ti.min(ti.max(x - S.egeo[e, 0], 0.0), le)
             shape = hermite(xi, le)
             d = S.edof[e]
-            for k in ti.static(range(4)):
-                S.axw[b, w, k] = shape[k] * S.free[d + k]
+            if ti.static(S.modal):  # φ_j(x) of every mode (the modes vanish at the supports)
+                for k in ti.static(range(4)):
+                    S.axw[b, w, k] = shape[k]
+                for j in range(S.ipar[IPAR_NB]):
+                    S.psi[b, w, j] = (shape[0] * S.phi[d, j] + shape[1] * S.phi[d + 1, j]
+                                      + shape[2] * S.phi[d + 2, j] + shape[3] * S.phi[d + 3, j])
+            else:
+                for k in ti.static(range(4)):
+                    S.axw[b, w, k] = shape[k] * S.free[d + k]
         S.axs[b, w, AXS_ELEM] = e
         S.axw[b, w, AXW_F_PROFILE] = rail_profile(S, b, x)
 
@@ -75,10 +82,29 @@ def rail_under(S: ti.template(), b, w, vec: ti.template()):
     r = 0.0
     e = S.axs[b, w, AXS_ELEM]
     if e >= 0:
-        d = S.edof[e]
-        for k in ti.static(range(4)):
-            r += S.axw[b, w, k] * vec[b, d + k]
+        if ti.static(S.modal):
+            for j in range(S.ipar[IPAR_NB]):
+                r += S.psi[b, w, j] * vec[b, j]
+        else:
+            d = S.edof[e]
+            for k in ti.static(range(4)):
+                r += S.axw[b, w, k] * vec[b, d + k]
     return r
+
+
+@ti.func
+def scatter_under(S: ti.template(), b, w, value, dst: ti.template()):
+    """``dst += value N`` on the bridge DOFs under axle ``w`` (``N``: its element's shape row,
+    or every mode's ``φ_j(x)`` on a modal bridge; nothing on the rigid rail)."""
+    e = S.axs[b, w, AXS_ELEM]
+    if e >= 0:
+        if ti.static(S.modal):
+            for j in range(S.ipar[IPAR_NB]):
+                dst[b, j] += value * S.psi[b, w, j]
+        else:
+            d = S.edof[e]
+            for k in ti.static(range(4)):
+                dst[b, d + k] += value * S.axw[b, w, k]
 
 
 @ti.func
@@ -108,11 +134,7 @@ def add_contact_operator(S: ti.template(), b, src: ti.template(), dst: ti.templa
             stretch = src[b, dof] - rail_under(S, b, w, src)
             dst[b, dof] += kh * stretch
             energy += kh * stretch * stretch
-            e = S.axs[b, w, AXS_ELEM]
-            if e >= 0:
-                d = S.edof[e]
-                for k in ti.static(range(4)):
-                    dst[b, d + k] -= kh * S.axw[b, w, k] * stretch
+            scatter_under(S, b, w, -kh * stretch, dst)
     return energy
 
 
@@ -125,11 +147,7 @@ def add_contact_residual(S: ti.template(), b, x: ti.template(), dst: ti.template
         if dof >= 0 and S.axs[b, w, AXS_STATUS] == 1:
             force = -S.axf[w, AXF_KH] * (x[b, dof] - rail_under(S, b, w, x) - S.axw[b, w, AXW_F_PROFILE])
             dst[b, dof] += force
-            e = S.axs[b, w, AXS_ELEM]
-            if e >= 0:
-                d = S.edof[e]
-                for k in ti.static(range(4)):
-                    dst[b, d + k] -= force * S.axw[b, w, k]
+            scatter_under(S, b, w, -force, dst)
 
 
 @ti.func
@@ -137,11 +155,7 @@ def add_moving_forces(S: ti.template(), b, dst: ti.template()):
     """``dst −= P N`` on the beam under every moving force (nothing on the rigid rail)."""
     for w in range(S.ipar[IPAR_NAX]):
         if S.axi[w, AXI_DOF] < 0:
-            e = S.axs[b, w, AXS_ELEM]
-            if e >= 0:
-                d = S.edof[e]
-                for k in ti.static(range(4)):
-                    dst[b, d + k] -= S.axf[w, AXF_FORCE] * S.axw[b, w, k]
+            scatter_under(S, b, w, -S.axf[w, AXF_FORCE], dst)
 
 
 @ti.func

@@ -22,7 +22,7 @@ import taichi as ti
 
 from .cg import backward, forward
 from .contact import add_contact_residual, add_moving_forces, contact_forces, locate_axles, update_contact_status
-from .layout import (AXS_PREV, AXS_STATUS, IPAR_NAX, IPAR_NB, IPAR_NV, PAR_ALPHA, PAR_BETA,
+from .layout import (AXS_PREV, AXS_STATUS, BAND_C, BAND_K, IPAR_NAX, IPAR_NB, IPAR_NV, PAR_ALPHA, PAR_BETA,
                      PAR_DT, PAR_PHI, PAR_PSI, VV_C, VV_K)
 from .stepper import SAMPLE_STRIDE, Arrays, _f1, _f2, _f3, _i1, _i2, _i3, record, two_band_row
 
@@ -46,25 +46,29 @@ def explicit_residual(S: ti.template(), b):
     m1 = 0.0
     m2 = 0.0
     m3 = 0.0
-    for i in range(nb):
-        ki = S.x[b, i] + beta * S.q[b, i]
-        mi = alpha * S.q[b, i]
-        si, s1, s2, s3 = two_band_row(S, i, ki, k1, k2, k3, mi, m1, m2, m3, s1, s2, s3)
-        if i >= 3:
-            S.r[b, i - 3] = -s3
-        s3 = s2
-        s2 = s1
-        s1 = si
-        k3 = k2
-        k2 = k1
-        k1 = ki
-        m3 = m2
-        m2 = m1
-        m1 = mi
-    for k in ti.static(range(3)):
-        row = nb - 3 + k
-        if row >= 0:
-            S.r[b, row] = -(s3 if k == 0 else (s2 if k == 1 else s1))
+    if ti.static(S.modal):  # diagonal K and C (BAND_C) on the modal coordinates
+        for i in range(nb):
+            S.r[b, i] = -(S.bkm[BAND_K, i, 0] * S.x[b, i] + S.bkm[BAND_C, i, 0] * S.q[b, i])
+    else:
+        for i in range(nb):
+            ki = S.x[b, i] + beta * S.q[b, i]
+            mi = alpha * S.q[b, i]
+            si, s1, s2, s3 = two_band_row(S, i, ki, k1, k2, k3, mi, m1, m2, m3, s1, s2, s3)
+            if i >= 3:
+                S.r[b, i - 3] = -s3
+            s3 = s2
+            s2 = s1
+            s1 = si
+            k3 = k2
+            k2 = k1
+            k1 = ki
+            m3 = m2
+            m2 = m1
+            m1 = mi
+        for k in ti.static(range(3)):
+            row = nb - 3 + k
+            if row >= 0:
+                S.r[b, row] = -(s3 if k == 0 else (s2 if k == 1 else s1))
     for r in range(S.ipar[IPAR_NV]):
         total = S.load[nb + r]
         for j in range(S.vptr[r], S.vptr[r + 1]):
@@ -131,13 +135,14 @@ def advance_explicit(par: _f1, ipar: _i1, bkm: _f3, free: _f1, egeo: _f2, edof: 
                      vval: _f2, vwheel: _i1, sptr: _i1, scol: _i1, sval: _f1, load: _f1, dweight: _f1,
                      axf: _f2, axi: _i2, pn: _f2, pdof: _i1, rec: _i1, prof: _f3, grid: _f3, fac: _f3,
                      dinv: _f2, delta: _f3, axw: _f3, axs: _i3, bst: _f2, hist: _f3, u: _f2, v: _f2, a: _f2,
-                     x: _f2, r: _f2, z: _f2, p: _f2, q: _f2, h: _f2, t: _f2, g: _f2, step0: ti.i32,
-                     n_steps: ti.i32, spread: ti.template(), scheme: ti.template()):
+                     x: _f2, r: _f2, z: _f2, p: _f2, q: _f2, h: _f2, t: _f2, g: _f2, phi: _f2, psi: _f3,
+                     step0: ti.i32, n_steps: ti.i32, spread: ti.template(), scheme: ti.template(),
+                     modal: ti.template()):
     """Advance every sample by ``n_steps`` explicit steps, the first ending at ``(step0 + 1) dt``
     (``spread`` as in :func:`tikwrc.stepper.advance`)."""
     S = ti.static(Arrays(par, ipar, bkm, free, egeo, edof, vptr, vcol, vval, vwheel, sptr, scol,
                          sval, load, dweight, axf, axi, pn, pdof, rec, prof, grid, fac, dinv, delta, axw,
-                         axs, bst, hist, u, v, a, x, r, z, p, q, h, t, g))
+                         axs, bst, hist, u, v, a, x, r, z, p, q, h, t, g, phi, psi, modal))
     if ti.static(spread):
         for b, j in ti.ndrange(u.shape[0], SAMPLE_STRIDE):
             if j == 0:

@@ -19,6 +19,7 @@ import scipy.sparse as sp
 
 from . import layout as L
 from .irregularity import GridProfile, Profile, SineProfile
+from .modal import ModalBridge
 from .recording import History, Probes, Recorder, stack_history
 from .statics import InitialState, initial_state
 from .system import CoupledSystem, preconditioner_blocks
@@ -98,6 +99,11 @@ def _vehicle_csr(system: CoupledSystem, a0: float, a1: float) -> tuple[np.ndarra
 EXPLICIT = ("zhai", "central_difference")
 
 
+def is_modal(bridge) -> bool:
+    """A modal bridge (its kernels compile the modal coupling in)."""
+    return isinstance(bridge, ModalBridge)
+
+
 def mass_factors(band_m: np.ndarray, constrained: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """LDLᵀ of the beam's mass band (supports given a unit diagonal) in the kernel's layout:
     ``fac[i, k] = L(i, i−k)`` with three zero rows past the end, and ``1/D``."""
@@ -149,9 +155,14 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     a0, a1, a2, a3, a4, a5, a6, a7 = scheme.constants(dt)
     # K̂'s mass coefficient: a0 for Newmark, a0/(1+α) for HHT-α (its equation divided by 1+α)
     a0_mass = a0 * scheme.mass_scale
+    modal = is_modal(beam)
     alpha, beta = system.rayleigh
-    band_k, band_m = beam.stiffness_band(), beam.mass_band()
-    band_khat = (1.0 + a1 * beta) * band_k + (a0_mass + a1 * alpha) * band_m
+    band_k, band_m, band_c = beam.stiffness_band(), beam.mass_band(), beam.damping_band(system.rayleigh)
+    if modal:  # the kernels read the modal damping from its band, not from Rayleigh's (α, β)
+        alpha, beta = 0.0, 0.0
+        band_khat = band_k + a0_mass * band_m + a1 * band_c
+    else:
+        band_khat = (1.0 + a1 * beta) * band_k + (a0_mass + a1 * alpha) * band_m
 
     vptr, vcol, vval = _vehicle_csr(system, a0_mass, a1)
     blocks = preconditioner_blocks(system, a0_mass, a1)
@@ -172,7 +183,7 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
                     system.axle_static_load], axis=-1)
     axi = np.stack([system.axle_dof, system.axle_massless.astype(int)], axis=-1)
 
-    p_elem, p_shape = beam.shape_at(probes.x)
+    p_elem, _, p_shape = beam.coupling(probes.x)
     mode, n_terms, prof, grid, grid_x0, grid_dx = _profile_tables(profiles)
 
     par = np.zeros(L.N_PAR)
@@ -189,7 +200,8 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
           L.IPAR_CG_MAX, L.IPAR_CONTACT_MAX, L.IPAR_PRECOND, L.IPAR_EXACT_PRECOND]] = [
         nb, system.n_vehicle_dof, system.n_axles, beam.n_elements, len(probes.x), len(probes.wheels),
         n_terms, settings.cg_max_iterations, settings.contact_max_iterations,
-        PRECONDITIONERS[settings.preconditioner], int(blocks.exact and settings.preconditioner == "sgs")]
+        PRECONDITIONERS[settings.preconditioner],
+        int(blocks.exact and settings.preconditioner == "sgs" and not modal)]  # the modal block is not exact
 
     vectors = {name: np.zeros((batch, n)) for name in L.VECTORS}
     axs = np.zeros((batch, system.n_axles, L.N_AXS), dtype=np.int32)
@@ -211,17 +223,20 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
         fac[:], dinv[:] = mass_fac, mass_dinv
         sprung = vehicle_mass_inverse(system)
     return dict(
-        par=par, ipar=ipar, bkm=np.stack([band_khat, band_k, band_m]), free=beam.free,
+        par=par, ipar=ipar, bkm=np.stack([band_khat, band_k, band_m, band_c]), free=beam.free,
         egeo=np.stack([beam.elem_x0, beam.elem_length], axis=-1), edof=beam.elem_dof.astype(np.int32),
         vptr=_pad(vptr, np.int32), vcol=_pad(vcol, np.int32), vval=_pad(vval, float), vwheel=vwheel,
         sptr=_pad(sprung.indptr if system.n_vehicle_dof else np.zeros(1), np.int32),
         scol=_pad(sprung.indices + nb, np.int32), sval=_pad(sprung.data, float),
         load=system.vehicle_loads(), dweight=dweight, axf=axf, axi=axi.astype(np.int32),
-        pn=p_shape, pdof=beam.elem_dof[p_elem].astype(np.int32), rec=_pad(probes.wheels, np.int32),
+        pn=p_shape, pdof=(np.zeros(len(p_elem)) if modal else beam.elem_dof[p_elem]).astype(np.int32),
+        rec=_pad(probes.wheels, np.int32),
         prof=prof, grid=grid, fac=fac, dinv=dinv,
         delta=np.zeros((batch, nb, 4)),
         axw=np.zeros((batch, system.n_axles, L.N_AXW)), axs=axs,
         bst=bst, hist=np.zeros((batch, chunk, n_ch)), **vectors,
+        phi=beam.shapes if modal else np.zeros((1, 1)),
+        psi=np.zeros((batch, system.n_axles, nb) if modal else (1, 1, 1)),
     )
 
 
@@ -287,6 +302,7 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
         raise RuntimeError("call tikwrc.runtime.init() before simulate()")
     if settings.scheme in EXPLICIT:
         from .explicit_stepper import SCHEME_CODES, advance_explicit
+    modal = is_modal(system.beam)
     profiles = [system.profile] if profiles is None else list(profiles)
     systems = [dataclasses.replace(system, profile=p) for p in profiles]
     states = [initial_state(s) for s in systems]
@@ -311,9 +327,9 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
             chunk = max(1, min(chunk, total - done, capacity))
             started = time.perf_counter()
             if settings.scheme in EXPLICIT:
-                advance_explicit(*args, done, chunk, parallel_samples, SCHEME_CODES[settings.scheme])
+                advance_explicit(*args, done, chunk, parallel_samples, SCHEME_CODES[settings.scheme], modal)
             else:
-                advance(*args, done, chunk, parallel_samples, settings.scheme == "hht")
+                advance(*args, done, chunk, parallel_samples, settings.scheme == "hht", modal)
             rows = device["hist"].to_numpy()[:, :chunk]
             elapsed = time.perf_counter() - started
             timings.append((chunk, elapsed))

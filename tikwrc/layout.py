@@ -10,8 +10,10 @@ layout through this module alone.
 #: carried term ``G_n = α/(1+α) (f_int,n − F_n)`` (zero for Newmark)
 VECTORS = ("u", "v", "a", "x", "r", "z", "p", "q", "h", "t", "g")
 
-# beam bands ``bkm`` (3, n_beam, 4): effective K̂ = cK K + cM M, then K and M
-BAND_KHAT, BAND_K, BAND_M = 0, 1, 2
+# beam bands ``bkm`` (4, n_beam, 4): effective K̂ = K + cM M + cC C, then K, M and C (the FE
+# kernels fold Rayleigh's C into their K and M products; a modal bridge's bands are diagonal
+# and its C, the modal damping, is read from BAND_C)
+BAND_KHAT, BAND_K, BAND_M, BAND_C = 0, 1, 2, 3
 
 # vehicle CSR values ``vval`` (nnz, 4)
 VV_KHAT, VV_K, VV_M, VV_C = 0, 1, 2, 3

@@ -16,6 +16,7 @@ import numpy as np
 
 from .beam import Beam, build_beam, rayleigh_coefficients
 from .integrator import Newmark, SolverSettings
+from .modal import ModalBridge, ModalError, modal_bridge
 from .irregularity import (Profile, ProfileError, SineProfile, for_kernels, measured_profile, psd_from_csv,
                            psd_model, random_profile, smooth, tabulate)
 from .recording import Probes, default_probes
@@ -175,13 +176,25 @@ def default_duration(system: CoupledSystem) -> float:
     return (system.beam.length - system.axle_x0.min()) / system.speed
 
 
+def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge, tuple[float, float]]:
+    """The bridge model of ``scenario`` (FE beam or its modes) and the FE beam's Rayleigh
+    ``(α, β)`` (a modal bridge holds its damping in its modal ratios)."""
+    beam = build_beam_from(scenario)
+    b = scenario.bridge
+    f_pair = b.damping_frequencies or _first_distinct(beam.frequencies(N_FREQUENCIES))
+    rayleigh = rayleigh_coefficients(b.damping_ratio, *f_pair)
+    if b.model == "fe":
+        return beam, rayleigh
+    try:
+        return modal_bridge(beam, b.modes, b.max_frequency, b.modal_damping, rayleigh), rayleigh
+    except ModalError as err:
+        raise scenario.error("bridge.modes" if b.modes is not None else "bridge.max_frequency", str(err)) from None
+
+
 def build(scenario: Scenario) -> Model:
     """Build the models of ``scenario`` and check that they can run; raise ScenarioError if not."""
-    beam = build_beam_from(scenario)
+    beam, rayleigh = build_bridge(scenario)
     freqs = beam.frequencies(N_FREQUENCIES)
-    b = scenario.bridge
-    f_pair = b.damping_frequencies or _first_distinct(freqs)
-    rayleigh = rayleigh_coefficients(b.damping_ratio, *f_pair)
     vehicles, positions, gaps, keys = scenario_vehicles(scenario)
     system = couple(beam, vehicles, positions, scenario.speed, gravity=scenario.solver.gravity,
                     rayleigh=rayleigh, profile=smooth(), gaps=gaps)

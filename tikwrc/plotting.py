@@ -140,6 +140,30 @@ def plot_profile(draw, out_dir: Path) -> list[Path]:
     return paths
 
 
+#: mode shapes drawn by plot_modes
+MAX_MODES_PLOTTED = 8
+
+
+def plot_modes(x: np.ndarray, shapes: np.ndarray, frequencies: np.ndarray, supports: np.ndarray,
+               out_dir: Path, title: str) -> Path:
+    """``mode_shapes.png``: the first modes' shapes along the bridge (peak 1), frequencies in
+    the legend, supports marked."""
+    count = min(shapes.shape[1], MAX_MODES_PLOTTED)
+    fig, ax = _figure((8, 0.9 * count + 1.6))
+    for j in range(count):
+        offset = -2.4 * j
+        ax.axhline(offset, color="0.8", lw=0.6)
+        ax.plot(x, offset + shapes[:, j], lw=1.2, label=f"mode {j + 1}: {frequencies[j]:.3f} Hz")
+        ax.text(x[-1], offset + 0.3, f" {j + 1}: {frequencies[j]:.3g} Hz", fontsize=8, va="bottom", ha="left")
+    ax.plot(supports, np.zeros_like(supports), "k^", ms=7, clip_on=False)
+    ax.set_yticks([])
+    ax.set_xlabel("x (m)")
+    ax.set_title(title, fontsize=10)
+    ax.set_xlim(x[0], x[-1])
+    _layout(fig, left=0.3, right=1.1)
+    return _save(fig, Path(out_dir) / "mode_shapes.png")
+
+
 #: EN 1990 A2 (A2.4.4.2.1) peak deck acceleration limit for ballasted track (m/s²)
 DECK_ACCELERATION_LIMIT_BALLASTED = 3.5
 

@@ -82,10 +82,10 @@ class Recorder:
     def __init__(self, system: CoupledSystem, probes: Probes):
         self.system = system
         self.probes = probes
-        elem, shape = system.beam.shape_at(probes.x)
+        elem, dofs, shape = system.beam.coupling(probes.x)
         if np.any(elem < 0):
             raise ValueError("probe outside the bridge")
-        self.probe_dofs = system.beam.elem_dof[elem][:, None] + np.arange(4)
+        self.probe_dofs = dofs
         self.probe_shape = shape
 
     def row(self, t: float, u: np.ndarray, a: np.ndarray, in_contact: np.ndarray) -> dict[str, np.ndarray]:
@@ -94,8 +94,7 @@ class Recorder:
         disp = np.sum(self.probe_shape * u[self.probe_dofs], axis=1)
         acc = np.sum(self.probe_shape * a[self.probe_dofs], axis=1)
         x = sys_.axle_positions(t)
-        elem, shape = sys_.beam.shape_at(x)
-        dofs = sys_.beam.elem_dof[np.maximum(elem, 0)][:, None] + np.arange(4)
+        _, dofs, shape = sys_.beam.coupling(x)
         rail_u = np.sum(shape * u[dofs], axis=1) + sys_.profile(x)
         rail_a = np.sum(shape * a[dofs], axis=1)
         wheel = sys_.is_wheel

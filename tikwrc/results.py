@@ -157,6 +157,10 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
         scheme=model.settings.scheme,
         stability_limit_dt=model.stability.dt if model.stability is not None else None,
         bridge_mass=model.scenario.bridge.mass,
+        bridge_model=model.scenario.bridge.model,
+        bridge_modes=getattr(system.beam, "n_modes", None),
+        bridge_modal_max_frequency_hz=(float(system.beam.omega[-1] / (2 * np.pi))
+                                       if model.scenario.bridge.model == "modal" else None),
         axles=system.n_axles,
         dofs=system.n_dof,
         bridge_frequencies_hz=[float(f) for f in model.frequencies],

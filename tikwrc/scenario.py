@@ -38,6 +38,12 @@ class BridgeSpec:
     damping_ratio: float = 0.0
     damping_frequencies: tuple[float, float] | None = None
     mass: str = "consistent"
+    #: "fe" (the meshed beam) or "modal" (its lowest modes: ``modes`` of them, or all up to
+    #: ``max_frequency`` Hz; ``modal_damping``: ratios per mode, default the Rayleigh ones)
+    model: str = "fe"
+    modes: int | None = None
+    max_frequency: float | None = None
+    modal_damping: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -167,6 +173,7 @@ VEHICLE_TYPES: dict[str, dict[str, str]] = {
 SCHEMES = ("newmark", "hht", "zhai", "central_difference")
 EXPLICIT_SCHEMES = ("zhai", "central_difference")
 MASS_MATRICES = ("consistent", "lumped")
+BRIDGE_MODELS = ("fe", "modal")
 #: HHT-α's α when the scenario gives none (Abaqus's default for moderate dissipation)
 HHT_ALPHA_DEFAULT = -0.05
 LINEAR_SOLVERS = ("cg", "direct")
@@ -332,7 +339,24 @@ def _parse_bridge(t: _Table) -> BridgeSpec:
         damping_ratio=t.number("damping_ratio", 0.0, low=0.0, high=0.99),
         damping_frequencies=freqs,
         mass=t.string("mass", "consistent", choices=MASS_MATRICES),
+        model=t.string("model", "fe", choices=BRIDGE_MODELS),
+        modes=t.integer("modes", None, low=1),
+        max_frequency=t.number("max_frequency", None, check=POSITIVE),
+        modal_damping=t.numbers("modal_damping", None, allow_scalar=True, min_length=1),
     )
+    modal_keys = [k for k in ("modes", "max_frequency", "modal_damping") if getattr(spec, k) is not None]
+    if spec.model == "fe" and modal_keys:
+        raise t.error(t.path(modal_keys[0]), 'only for a modal bridge (bridge.model = "modal")')
+    if spec.model == "modal":
+        if (spec.modes is None) == (spec.max_frequency is None):
+            raise t.error(t.path("modes"), "a modal bridge needs one of bridge.modes (how many) or "
+                                           "bridge.max_frequency (Hz, all modes up to it)")
+        if spec.mass == "lumped":
+            raise t.error(t.path("mass"), "a modal bridge has mass-normalised modes; the lumped mass is for "
+                                          "the FE bridge")
+        for i, ratio in enumerate(spec.modal_damping or ()):
+            if not 0.0 <= ratio <= 0.99:
+                raise t.error(f"{t.path('modal_damping')}[{i}]", f"a damping ratio in [0, 0.99], got {ratio:g}")
     t.finish()
     return spec
 

@@ -125,10 +125,10 @@ def influence_vectors(system: CoupledSystem, x_probes: np.ndarray) -> np.ndarray
     (Maxwell reciprocity). Shape (n_beam, n_probes)."""
     beam = system.beam
     kb = band_to_sparse(beam.stiffness_band()).tocsc()
-    elem, shape = beam.shape_at(np.asarray(x_probes, dtype=float))
-    rhs = np.zeros((beam.n_dof, len(elem)))
-    for p, (e, n) in enumerate(zip(elem, shape)):
-        rhs[beam.elem_dof[e] + np.arange(4), p] = n
+    _, dofs, shape = beam.coupling(np.asarray(x_probes, dtype=float))
+    rhs = np.zeros((beam.n_dof, len(dofs)))
+    for p, (d, n) in enumerate(zip(dofs, shape)):
+        rhs[d, p] = n
     g = spla.splu(kb).solve(rhs)
     return np.ascontiguousarray(g)
 
@@ -147,19 +147,14 @@ def quasi_static_displacement(system: CoupledSystem, x_probes: np.ndarray, times
     x = system.axle_positions(times)
     weight = -system.axle_static_load  # downward loads
     out = np.zeros((len(times), g.shape[1]))
-    node_dofs = np.arange(0, beam.n_dof, 2)
     for p in range(g.shape[1]):
-        node_il = np.abs(g[node_dofs, p])
-        significant = node_il > support_tolerance * node_il.max(initial=0.0)
-        if not np.any(significant):
+        x_lo, x_hi = beam.influence_extent(g[:, p], support_tolerance)
+        if x_hi < x_lo:
             continue
-        x_lo = beam.node_x[significant].min() - beam.elem_length.max()
-        x_hi = beam.node_x[significant].max() + beam.elem_length.max()
         ti, ai = np.nonzero((x >= max(x_lo, 0.0)) & (x <= min(x_hi, beam.length)))
         if len(ti) == 0:
             continue
-        elem, shape = beam.shape_at(x[ti, ai])
-        dofs = beam.elem_dof[elem][:, None] + np.arange(4)
+        _, dofs, shape = beam.coupling(x[ti, ai])
         il = np.sum(shape * g[dofs, p], axis=1)
         out[:, p] = np.bincount(ti, weights=weight[ai] * il, minlength=len(times))
     return out

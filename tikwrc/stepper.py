@@ -28,7 +28,7 @@ import taichi as ti
 from .cg import pcg, structural_product
 from .contact import (add_contact_residual, add_moving_forces, contact_forces, locate_axles,
                       rail_under, update_contact_status, wheel_pivots)
-from .layout import (AXF_STATIC, AXI_DOF, AXS_PREV, AXS_STATUS, AXW_F_PROFILE, AXW_FORCE, BAND_K, BAND_M,
+from .layout import (AXF_STATIC, AXI_DOF, AXS_PREV, AXS_STATUS, AXW_F_PROFILE, AXW_FORCE, BAND_C, BAND_K, BAND_M,
                      BST_FIRST_SEPARATION, IPAR_CONTACT_MAX, IPAR_NAX, IPAR_NB, IPAR_NPROBE,
                      IPAR_NREC, IPAR_NV, N_STATS, PAR_A0, PAR_A1, PAR_A2, PAR_A3, PAR_A4, PAR_A5,
                      PAR_A6, PAR_A7, PAR_ALPHA, PAR_BETA, PAR_DT, PAR_HHT_C, PAR_HHT_CM, PAR_MSCALE,
@@ -44,8 +44,9 @@ SAMPLE_STRIDE = 512
 
 #: the kernel's arrays, in argument order (see tikwrc.layout for their shapes)
 ARRAY_NAMES = ("par ipar bkm free egeo edof vptr vcol vval vwheel sptr scol sval load dweight "
-               "axf axi pn pdof rec prof grid fac dinv delta axw axs bst hist").split() + list(VECTORS)
-Arrays = namedtuple("Arrays", ARRAY_NAMES)
+               "axf axi pn pdof rec prof grid fac dinv delta axw axs bst hist").split() + list(VECTORS) + ["phi", "psi"]
+#: the kernel functions' namespace: the arrays, and ``modal`` (compile time: a modal bridge)
+Arrays = namedtuple("Arrays", ARRAY_NAMES + ["modal"])
 INT_ARRAYS = frozenset({"ipar", "edof", "vptr", "vcol", "vwheel", "sptr", "scol", "axi", "pdof", "rec", "axs"})
 
 
@@ -107,61 +108,82 @@ def predictor_residual(S: ti.template(), b, hht: ti.template()):
     c1 = 0.0
     c2 = 0.0
     c3 = 0.0
-    for i in range(nb):
-        u = S.u[b, i]
-        v = S.v[b, i]
-        a = S.a[b, i]
-        x = u + dt * v + 0.5 * dt * dt * a
-        S.x[b, i] = x
-        w = S.dweight[i]
-        increment2 += w * (x - u) * (x - u)
-        total2 += w * x * x
-        s_m = a0 * (x - u) - a2 * v - a3 * a
-        if ti.static(hht):
-            s_m *= mscale
-        s_c = a1 * (x - u) - a4 * v - a5 * a
-        ki = x + beta * s_c          # what K multiplies
-        mi = s_m + alpha * s_c       # what M multiplies
-        si, s1, s2, s3 = two_band_row(S, i, ki, k1, k2, k3, mi, m1, m2, m3, s1, s2, s3)
-        gi = 0.0
-        if ti.static(hht):
-            gi = (S.bkm[BAND_M, i, 0] * a + S.bkm[BAND_M, i, 1] * c1 + S.bkm[BAND_M, i, 2] * c2
-                  + S.bkm[BAND_M, i, 3] * c3)
-            g1 += S.bkm[BAND_M, i, 1] * a
-            g2 += S.bkm[BAND_M, i, 2] * a
-            g3 += S.bkm[BAND_M, i, 3] * a
-        if i >= 3:  # h, and the first pass's r and preconditioner input z, all the same here
-            value = -s3
+    if ti.static(S.modal):  # diagonal K, M, C (BAND_C) on the modal coordinates
+        for i in range(nb):
+            u = S.u[b, i]
+            v = S.v[b, i]
+            a = S.a[b, i]
+            x = u + dt * v + 0.5 * dt * dt * a
+            S.x[b, i] = x
+            w = S.dweight[i]
+            increment2 += w * (x - u) * (x - u)
+            total2 += w * x * x
+            s_m = a0 * (x - u) - a2 * v - a3 * a
             if ti.static(hht):
-                value += hht_carry(S, b, i - 3, g3)
-            S.h[b, i - 3] = value
-            S.r[b, i - 3] = value
-            S.z[b, i - 3] = value
-        s3 = s2
-        s2 = s1
-        s1 = si
-        k3 = k2
-        k2 = k1
-        k1 = ki
-        m3 = m2
-        m2 = m1
-        m1 = mi
-        if ti.static(hht):
-            g3 = g2
-            g2 = g1
-            g1 = gi
-            c3 = c2
-            c2 = c1
-            c1 = a
-    for k in ti.static(range(3)):
-        row = nb - 3 + k
-        if row >= 0:
-            value = -(s3 if k == 0 else (s2 if k == 1 else s1))
+                s_m *= mscale
+            s_c = a1 * (x - u) - a4 * v - a5 * a
+            value = -(S.bkm[BAND_K, i, 0] * x + S.bkm[BAND_M, i, 0] * s_m + S.bkm[BAND_C, i, 0] * s_c)
             if ti.static(hht):
-                value += hht_carry(S, b, row, g3 if k == 0 else (g2 if k == 1 else g1))
-            S.h[b, row] = value
-            S.r[b, row] = value
-            S.z[b, row] = value
+                value += hht_carry(S, b, i, S.bkm[BAND_M, i, 0] * a)
+            S.h[b, i] = value
+            S.r[b, i] = value
+            S.z[b, i] = value
+    else:
+        for i in range(nb):
+            u = S.u[b, i]
+            v = S.v[b, i]
+            a = S.a[b, i]
+            x = u + dt * v + 0.5 * dt * dt * a
+            S.x[b, i] = x
+            w = S.dweight[i]
+            increment2 += w * (x - u) * (x - u)
+            total2 += w * x * x
+            s_m = a0 * (x - u) - a2 * v - a3 * a
+            if ti.static(hht):
+                s_m *= mscale
+            s_c = a1 * (x - u) - a4 * v - a5 * a
+            ki = x + beta * s_c          # what K multiplies
+            mi = s_m + alpha * s_c       # what M multiplies
+            si, s1, s2, s3 = two_band_row(S, i, ki, k1, k2, k3, mi, m1, m2, m3, s1, s2, s3)
+            gi = 0.0
+            if ti.static(hht):
+                gi = (S.bkm[BAND_M, i, 0] * a + S.bkm[BAND_M, i, 1] * c1 + S.bkm[BAND_M, i, 2] * c2
+                      + S.bkm[BAND_M, i, 3] * c3)
+                g1 += S.bkm[BAND_M, i, 1] * a
+                g2 += S.bkm[BAND_M, i, 2] * a
+                g3 += S.bkm[BAND_M, i, 3] * a
+            if i >= 3:  # h, and the first pass's r and preconditioner input z, all the same here
+                value = -s3
+                if ti.static(hht):
+                    value += hht_carry(S, b, i - 3, g3)
+                S.h[b, i - 3] = value
+                S.r[b, i - 3] = value
+                S.z[b, i - 3] = value
+            s3 = s2
+            s2 = s1
+            s1 = si
+            k3 = k2
+            k2 = k1
+            k1 = ki
+            m3 = m2
+            m2 = m1
+            m1 = mi
+            if ti.static(hht):
+                g3 = g2
+                g2 = g1
+                g1 = gi
+                c3 = c2
+                c2 = c1
+                c1 = a
+        for k in ti.static(range(3)):
+            row = nb - 3 + k
+            if row >= 0:
+                value = -(s3 if k == 0 else (s2 if k == 1 else s1))
+                if ti.static(hht):
+                    value += hht_carry(S, b, row, g3 if k == 0 else (g2 if k == 1 else g1))
+                S.h[b, row] = value
+                S.r[b, row] = value
+                S.z[b, row] = value
     for i in range(nb, n):
         u = S.u[b, i]
         v = S.v[b, i]
@@ -230,9 +252,14 @@ def record(S: ti.template(), b, s, t, cg_iterations, passes, unsettled, unconver
         d = S.pdof[p]
         disp = 0.0
         acc = 0.0
-        for k in ti.static(range(4)):
-            disp += S.pn[p, k] * S.u[b, d + k]
-            acc += S.pn[p, k] * S.a[b, d + k]
+        if ti.static(S.modal):  # pn holds φ_j(x_p) of every mode
+            for j in range(S.ipar[IPAR_NB]):
+                disp += S.pn[p, j] * S.u[b, j]
+                acc += S.pn[p, j] * S.a[b, j]
+        else:
+            for k in ti.static(range(4)):
+                disp += S.pn[p, k] * S.u[b, d + k]
+                acc += S.pn[p, k] * S.a[b, d + k]
         S.hist[b, s, 2 * p] = disp
         S.hist[b, s, 2 * p + 1] = acc
     base = 2 * n_probe
@@ -322,19 +349,20 @@ def advance(par: _f1, ipar: _i1, bkm: _f3, free: _f1, egeo: _f2, edof: _i1, vptr
             vval: _f2, vwheel: _i1, sptr: _i1, scol: _i1, sval: _f1, load: _f1, dweight: _f1,
             axf: _f2, axi: _i2, pn: _f2, pdof: _i1, rec: _i1, prof: _f3, grid: _f3, fac: _f3,
             dinv: _f2, delta: _f3, axw: _f3, axs: _i3, bst: _f2, hist: _f3, u: _f2, v: _f2, a: _f2, x: _f2,
-            r: _f2, z: _f2, p: _f2, q: _f2, h: _f2, t: _f2, g: _f2, step0: ti.i32, n_steps: ti.i32,
-            spread: ti.template(), hht: ti.template()):
+            r: _f2, z: _f2, p: _f2, q: _f2, h: _f2, t: _f2, g: _f2, phi: _f2, psi: _f3, step0: ti.i32,
+            n_steps: ti.i32, spread: ti.template(), hht: ti.template(), modal: ti.template()):
     """Advance every sample by ``n_steps`` steps, the first ending at ``(step0 + 1) dt``.
 
     With ``spread``, the samples are spread SAMPLE_STRIDE iterations apart so that each runs on
     a thread of its own; without, they share one thread, which is 10–20 % faster per step for a
     lone sample (measured on the flagship). The two compile to different code: a study uses
     one of them for all its batches, so that its rows do not depend on the batch size. ``hht``
-    compiles HHT-α's terms in (a variant of its own, so Newmark pays nothing for them).
+    compiles HHT-α's terms in (a variant of its own, so Newmark pays nothing for them), ``modal``
+    the modal bridge's coupling (``phi``: the FE modes, ``psi``: φ_j at each axle).
     """
     S = ti.static(Arrays(par, ipar, bkm, free, egeo, edof, vptr, vcol, vval, vwheel, sptr, scol,
                          sval, load, dweight, axf, axi, pn, pdof, rec, prof, grid, fac, dinv, delta, axw,
-                         axs, bst, hist, u, v, a, x, r, z, p, q, h, t, g))
+                         axs, bst, hist, u, v, a, x, r, z, p, q, h, t, g, phi, psi, modal))
     if ti.static(spread):
         for b, j in ti.ndrange(u.shape[0], SAMPLE_STRIDE):
             if j == 0:

@@ -91,8 +91,7 @@ class CoupledSystem:
         """Global K, M, C without contact springs (beam with supports, then vehicles)."""
         kb = band_to_sparse(self.beam.stiffness_band())
         mb = band_to_sparse(self.beam.mass_band())
-        alpha, beta = self.rayleigh
-        cb = alpha * mb + beta * kb
+        cb = band_to_sparse(self.beam.damping_band(self.rayleigh))
         kv, mv, cv = self.vehicle_matrices()
         return tuple(sp.block_diag([b, v], format="csr") for b, v in ((kb, kv), (mb, mv), (cb, cv)))
 
@@ -111,14 +110,13 @@ class CoupledSystem:
         the extension is ``e = B u − f(x)`` for wheels.
         """
         x = self.axle_positions(t)
-        elem, shape = self.beam.shape_at(x)
+        elem, dofs, shape = self.beam.coupling(x)
         f = self.profile(x)
         n_ax = self.n_axles
         rows, cols, vals = [], [], []
         on = elem >= 0
-        dofs = self.beam.elem_dof[np.maximum(elem, 0)][:, None] + np.arange(4)
         wheel = self.is_wheel
-        for a in range(4):
+        for a in range(shape.shape[-1]):
             sel = wheel & on
             rows.append(np.flatnonzero(sel))
             cols.append(dofs[sel, a])
