@@ -85,3 +85,18 @@ def test_resume_refuses_a_different_sweep(serial_sweep, tmp_path):
     other = ["sweep", str(SCENARIOS / "two_mass.toml"), "--speed", "20:40:10", "--resume", "--out", str(tmp_path)]
     result = CliRunner().invoke(main, other)
     assert result.exit_code == 2 and "different sweep" in result.output
+
+
+def test_a_crossing_interrupted_inside_its_run_is_not_a_row(monkeypatch):
+    """Ctrl-C during a speed's kernel launches ends that run early, marked interrupted: the sweep
+    must stop there, not write the partial crossing as the speed's row (seen: a row from 0 of
+    1,000 steps, and exit status 0)."""
+    import types
+
+    import tikwrc.runner
+    from tikwrc.sweep import run_speed
+
+    monkeypatch.setattr(tikwrc.runner, "run", lambda model, arch="cpu": types.SimpleNamespace(
+        summary={"interrupted": True}))
+    with pytest.raises(KeyboardInterrupt):
+        run_speed(str(SCENARIOS / "two_mass.toml"), (), 30.0)

@@ -66,7 +66,9 @@ def _sweep_overrides(overrides: tuple[str, ...], speed: float) -> list[str]:
 
 
 def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch: str = "cpu") -> dict:
-    """One sweep row: run the scenario at ``speed`` (m/s), without a fixed duration."""
+    """One sweep row: run the scenario at ``speed`` (m/s), without a fixed duration.
+
+    Raises KeyboardInterrupt if the run was interrupted (a partial crossing is not a row)."""
     import dataclasses
 
     from . import runtime
@@ -78,6 +80,8 @@ def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch
     scenario = load_scenario(scenario_path, _sweep_overrides(overrides, speed))
     scenario = dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, duration=None))
     summary = run(build(scenario), arch=arch).summary
+    if summary["interrupted"]:
+        raise KeyboardInterrupt
     row = {key: summary[key] for key in BASE_COLUMNS if key in summary}
     row["speed"] = float(speed)
     row["speed_ratio"] = speed_ratio(scenario, float(speed))
