@@ -105,8 +105,7 @@ def test_modal_damping_ratio_is_the_free_decay():
 def test_explicit_schemes_on_a_modal_bridge(scheme):
     fe_limit = model_of(scenario_table(TWO_MASS_AT_0, dt=1e-6, duration=0.1,
                                        solver=dict(scheme=scheme))).stability.dt
-    table = dict(dt=0.0005, bridge=_modal(5), solver=dict(scheme=scheme))
-    model = model_of(scenario_table(TWO_MASS_AT_0, **table))
+    model = model_of(scenario_table(TWO_MASS_AT_0, dt=0.0005, bridge=_modal(5), solver=dict(scheme=scheme)))
     # the beam's 39 kHz element mode is gone: 8.2 µs → 2.7 ms (mode 5, 119 Hz)
     assert model.stability.dt > 300 * fe_limit
     explicit = run(model).summary
@@ -114,6 +113,10 @@ def test_explicit_schemes_on_a_modal_bridge(scheme):
     for key in ("midspan_displacement_min", "contact_force_max"):
         assert explicit[key] == pytest.approx(reference[key], rel=1e-3), key
     assert explicit["scheme"] == scheme and explicit["bridge_modes"] == 5
+    # fewer modes than the band's width (4): EN 1990 A2's three, 0.05 % from five
+    few = run(model_of(scenario_table(TWO_MASS_AT_0, dt=0.001, bridge=EN1990_MODES, solver=dict(scheme=scheme))))
+    assert few.summary["bridge_modes"] == 3
+    assert few.summary["midspan_displacement_min"] == pytest.approx(reference["midspan_displacement_min"], rel=5e-3)
     with pytest.raises(ScenarioError, match="stability limit"):
         model_of(scenario_table(TWO_MASS_AT_0, dt=1.01 * model.stability.dt, bridge=_modal(5),
                                 solver=dict(scheme=scheme)))

@@ -112,13 +112,14 @@ def mass_factors(band_m: np.ndarray, constrained: np.ndarray) -> tuple[np.ndarra
     band = band_m.copy()
     band[constrained, 0] = 1.0
     n, width = band.shape
-    packed = np.zeros((width, n))  # LAPACK lower storage: ab[k, j] = M[j + k, j]
-    for k in range(width):
+    used = min(width, n)  # a modal bridge of fewer than four modes has fewer bands
+    packed = np.zeros((used, n))  # LAPACK lower storage: ab[k, j] = M[j + k, j]
+    for k in range(used):
         packed[k, :n - k] = band[k:, k]
     lower = cholesky_banded(packed, lower=True)
     diagonal = lower[0]
     fac = np.zeros((n + 3, width))
-    for k in range(1, width):
+    for k in range(1, used):
         # L(j + k, j) = chol(j + k, j) / chol(j, j), stored at row j + k
         fac[k:n, k] = lower[k, :n - k] / diagonal[:n - k]
     return fac, 1.0 / diagonal ** 2
