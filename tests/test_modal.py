@@ -192,3 +192,25 @@ def test_a_monte_carlo_study_runs_an_explicit_scheme_on_a_modal_bridge(tmp_path)
         # within 0.044 % (deflection) and 0.004 % (force)
         assert float(a["midspan_displacement_min"]) == pytest.approx(float(b["midspan_displacement_min"]), rel=5e-3)
         assert float(a["contact_force_max"]) == pytest.approx(float(b["contact_force_max"]), rel=5e-3)
+
+
+def test_modal_quasi_static_deflection_is_the_truncated_modal_sum(monkeypatch):
+    """The DAF's quasi-static reference on a modal bridge: the static response of its own modes,
+    ``w(x_p) = Σ_j φ_j(x_p) Σ_a P_a φ_j(x_a) / ω_j²`` (the sums evaluated on the FE beam in
+    chunks of axle positions: a chunk of 7 gives the same)."""
+    from tikwrc import statics
+
+    bridge = dict(BEAM_41, spans=[25.0, 25.0], model="modal", modes=6)
+    model = model_of(scenario_table([dict(type="car", preset="paper-carriage", position=-1.0)], bridge=bridge,
+                                    duration=2.0, track=dict(approach=30.0, exit=60.0)))
+    system, probes = model.system, np.array([12.5, 37.5, 30.0])
+    times = np.linspace(0.0, 2.0, 41)
+    modes = system.beam
+    x = system.axle_positions(times)
+    generalised = np.einsum("ta,taj->tj", -system.axle_static_load[None, :] * (x >= 0) * (x <= 50.0),
+                            modes.shape_values(x)) / modes.omega ** 2
+    expected = generalised @ modes.shape_values(probes).T
+    got = statics.quasi_static_displacement(system, probes, times)
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
+    monkeypatch.setattr(statics, "INFLUENCE_CHUNK", 7)
+    np.testing.assert_allclose(statics.quasi_static_displacement(system, probes, times), got, rtol=1e-12, atol=1e-18)

@@ -205,6 +205,10 @@ class Beam:
         dofs = self.elem_dof[np.maximum(elem, 0)][..., None] + np.arange(4)
         return elem, dofs, shape
 
+    def as_fe(self, vectors: np.ndarray) -> tuple["Beam", np.ndarray]:
+        """The FE beam and ``vectors`` (DOFs, …) as its DOF values: the beam itself."""
+        return self, vectors
+
     def influence_extent(self, displacement: np.ndarray, tolerance: float) -> tuple[float, float]:
         """x range (m) where the nodal deflections of ``displacement`` exceed ``tolerance`` of
         their peak, widened by an element (empty, hi < lo, where none does)."""

@@ -136,9 +136,9 @@ class ModalBridge:
         """``φ_j(x)`` (…, N): the mode shapes at positions ``x`` (m), zero off the bridge."""
         return self.coupling(x)[2]
 
-    def influence_extent(self, displacement: np.ndarray, tolerance: float) -> tuple[float, float]:
-        """A modal deflection is global: the whole bridge."""
-        return 0.0, self.length
+    def as_fe(self, vectors: np.ndarray) -> tuple[Beam, np.ndarray]:
+        """The FE beam and modal ``vectors`` (modes, …) as its nodal values ``Φ vectors``."""
+        return self.fe, self.shapes @ vectors
 
     def frequencies(self, count: int) -> np.ndarray:
         """The ``count`` lowest natural frequencies (Hz)."""

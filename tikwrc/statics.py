@@ -17,6 +17,10 @@ from .beam import band_to_sparse
 from .system import CoupledSystem
 
 
+#: axle positions per block of the quasi-static sums (bounds their temporary arrays)
+INFLUENCE_CHUNK = 50_000
+
+
 class StaticError(ValueError):
     """The vehicles cannot stand in static equilibrium (a vehicle without support)."""
 
@@ -140,23 +144,30 @@ def quasi_static_displacement(system: CoupledSystem, x_probes: np.ndarray, times
     Sum over axles of the influence line at the axle's position; axles where the probe's
     influence line is below ``support_tolerance`` of its peak are skipped. ``g`` passes the
     probes' influence vectors when they are already known. Shape (n_t, n_probes).
+
+    The influence lines are evaluated on the FE beam (a modal bridge's as its modes' nodal
+    values), probes that share an extent together, in chunks of axle positions.
     """
-    beam = system.beam
     g = influence_vectors(system, x_probes) if g is None else g
+    fe, g_fe = system.beam.as_fe(g)
     times = np.asarray(times, dtype=float)
     x = system.axle_positions(times)
     weight = -system.axle_static_load  # downward loads
     out = np.zeros((len(times), g.shape[1]))
+    groups: dict[tuple[float, float], list[int]] = {}
     for p in range(g.shape[1]):
-        x_lo, x_hi = beam.influence_extent(g[:, p], support_tolerance)
-        if x_hi < x_lo:
-            continue
-        ti, ai = np.nonzero((x >= max(x_lo, 0.0)) & (x <= min(x_hi, beam.length)))
-        if len(ti) == 0:
-            continue
-        _, dofs, shape = beam.coupling(x[ti, ai])
-        il = np.sum(shape * g[dofs, p], axis=1)
-        out[:, p] = np.bincount(ti, weights=weight[ai] * il, minlength=len(times))
+        extent = fe.influence_extent(g_fe[:, p], support_tolerance)
+        if extent[1] >= extent[0]:
+            groups.setdefault(extent, []).append(p)
+    for (x_lo, x_hi), probes in groups.items():
+        ti, ai = np.nonzero((x >= max(x_lo, 0.0)) & (x <= min(x_hi, fe.length)))
+        lines = g_fe[:, probes]
+        for start in range(0, len(ti), INFLUENCE_CHUNK):
+            t_chunk, a_chunk = ti[start:start + INFLUENCE_CHUNK], ai[start:start + INFLUENCE_CHUNK]
+            _, dofs, shape = fe.coupling(x[t_chunk, a_chunk])
+            loaded = weight[a_chunk, None] * np.einsum("ik,ikp->ip", shape, lines[dofs])
+            for j, p in enumerate(probes):
+                out[:, p] += np.bincount(t_chunk, weights=loaded[:, j], minlength=len(times))
     return out
 
 
