@@ -214,3 +214,13 @@ def test_modal_quasi_static_deflection_is_the_truncated_modal_sum(monkeypatch):
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
     monkeypatch.setattr(statics, "INFLUENCE_CHUNK", 7)
     np.testing.assert_allclose(statics.quasi_static_displacement(system, probes, times), got, rtol=1e-12, atol=1e-18)
+
+
+def test_rayleigh_damping_is_fitted_at_the_first_two_distinct_frequencies_of_a_long_chain():
+    """Seven equal simply supported spans have their first frequency seven times: the Rayleigh
+    fit looks past them to the eighth mode (the spans' second), as documented, instead of
+    splitting the ratio at one frequency (which gave 0.0425 at the second, not 0.02)."""
+    bridge = dict(BEAM_41, spans=[25.0] * 7, model="modal", modes=8, damping_ratio=0.02)
+    modes = model_of(scenario_table(MOVING_FORCE, bridge=bridge)).system.beam
+    assert modes.omega[7] > 3.9 * modes.omega[6]
+    np.testing.assert_allclose(modes.damping_ratios[[0, 6, 7]], 0.02, rtol=1e-9)

@@ -181,7 +181,7 @@ def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge, tuple[float, f
     ``(α, β)`` (a modal bridge holds its damping in its modal ratios)."""
     beam = build_beam_from(scenario)
     b = scenario.bridge
-    f_pair = b.damping_frequencies or _first_distinct(beam.frequencies(N_FREQUENCIES))
+    f_pair = b.damping_frequencies or _first_distinct(beam)
     rayleigh = rayleigh_coefficients(b.damping_ratio, *f_pair)
     if b.model == "fe":
         return beam, rayleigh
@@ -243,11 +243,17 @@ def _check_explicit(scenario: Scenario, system: CoupledSystem, settings: SolverS
     return limit
 
 
-def _first_distinct(freqs: np.ndarray) -> tuple[float, float]:
-    """The first two distinct frequencies (equal spans share their first mode)."""
-    for f in freqs[1:]:
-        if f > freqs[0] * (1.0 + 1e-6):
-            return float(freqs[0]), float(f)
+def _first_distinct(beam: Beam) -> tuple[float, float]:
+    """The first two distinct frequencies (Hz). A chain of n equal simply supported spans has its
+    first frequency n times, so when the lowest six are all one, the lowest n + 1 are looked at;
+    one frequency only if even those are (then Rayleigh's split, see rayleigh_coefficients)."""
+    freqs = beam.frequencies(N_FREQUENCIES)
+    for count in (N_FREQUENCIES, len(beam.span_lengths) + 1):
+        if count > N_FREQUENCIES:
+            freqs = beam.frequencies(count)
+        for f in freqs[1:]:
+            if f > freqs[0] * (1.0 + 1e-6):
+                return float(freqs[0]), float(f)
     return float(freqs[0]), float(freqs[0])
 
 
