@@ -61,7 +61,8 @@ def test_modal_bridge_matches_the_fe_bridge(vehicles):
     # three modes (EN 1990 A2's): measured −0.014 % (moving force) and −0.045 % (two-mass)
     assert modal["midspan_displacement_min"] == pytest.approx(fe["midspan_displacement_min"], rel=5e-3)
     assert modal["bridge_model"] == "modal" and modal["bridge_modes"] == 3 and fe["bridge_model"] == "fe"
-    assert fe["bridge_modes"] is None
+    assert modal["bridge_highest_mode_hz"] == pytest.approx(43.0, rel=1e-3)
+    assert fe["bridge_modes"] is None and fe["bridge_highest_mode_hz"] is None
 
 
 def test_modal_bridge_with_every_mode_is_the_fe_bridge():

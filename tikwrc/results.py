@@ -159,7 +159,7 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
         bridge_mass=model.scenario.bridge.mass,
         bridge_model=model.scenario.bridge.model,
         bridge_modes=getattr(system.beam, "n_modes", None),
-        bridge_modal_max_frequency_hz=(float(system.beam.omega[-1] / (2 * np.pi))
+        bridge_highest_mode_hz=(float(system.beam.omega[-1] / (2 * np.pi))
                                        if model.scenario.bridge.model == "modal" else None),
         axles=system.n_axles,
         dofs=system.n_dof,
