@@ -36,7 +36,7 @@ from tikwrc import runtime
 from tikwrc.integrator import simulate
 from tikwrc.modal import en1990_max_frequency
 from tikwrc.model import build, build_beam_from
-from tikwrc.scenario import ScenarioError, load_scenario, scenario_from_dict
+from tikwrc.scenario import ScenarioError, scenario_from_dict
 
 SCHEMES = ("newmark", "hht", "zhai", "central_difference")
 EXPLICIT = ("zhai", "central_difference")

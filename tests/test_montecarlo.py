@@ -183,8 +183,8 @@ def test_wheel_displacement_spread_converges_to_the_profile_std(tmp_path, vehicl
     path = tmp_path / "linear.toml"
     path.write_text(LINEAR_SCENARIO.format(vehicle=vehicle))
     model = build(load_scenario(path))
-    outcome = run_study(_study(samples=200, seed=11, overrides=(), path=str(path)), model, tmp_path / "out",
-                        batch=8)
+    run_study(_study(samples=200, seed=11, overrides=(), path=str(path)), model, tmp_path / "out",
+              batch=8)
     psd = psd_model("fra-5")
     variance, _ = quad(lambda w: float(psd(np.array([w]))[0]), 2 * np.pi / 60.0, 2 * np.pi / 2.0, limit=200)
     import json

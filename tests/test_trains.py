@@ -5,7 +5,7 @@ import pytest
 import scipy.linalg as sla
 
 from tikwrc.model import build
-from tikwrc.reference import moving_forces_modal, static_midspan_deflection, unsprung_mass_modal
+from tikwrc.reference import moving_forces_modal, unsprung_mass_modal
 from tikwrc.runner import run
 from tikwrc.scenario import ScenarioError, load_scenario, scenario_from_dict
 from tikwrc.trains import HSLM_A, VEHICLES, hslm_axles, place

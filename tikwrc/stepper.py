@@ -74,6 +74,25 @@ def hht_carry(S: ti.template(), b, row, mass_times_a):
 
 
 @ti.func
+def predict(S: ti.template(), b, i, constants, hht: ti.template()):
+    """Row ``i``'s predictor ``x0 = u + dt v + dt²/2 a`` (stored in ``S.x``), its ``s_M`` (scaled
+    by 1/(1+α) for HHT-α) and ``s_C``; returns those, ``a_n`` and the row's terms of the stopping
+    test's norms of ``x0 − u`` and ``x0``. ``constants``: dt, a0 … a5, 1/(1+α)."""
+    dt = constants[0]
+    u = S.u[b, i]
+    v = S.v[b, i]
+    a = S.a[b, i]
+    x = u + dt * v + 0.5 * dt * dt * a
+    S.x[b, i] = x
+    w = S.dweight[i]
+    s_m = constants[1] * (x - u) - constants[3] * v - constants[4] * a
+    if ti.static(hht):
+        s_m *= constants[7]
+    s_c = constants[2] * (x - u) - constants[5] * v - constants[6] * a
+    return x, s_m, s_c, a, w * (x - u) * (x - u), w * x * x
+
+
+@ti.func
 def predictor_residual(S: ti.template(), b, hht: ti.template()):
     """``x = x0 = u + dt v + dt²/2 a`` and ``h = F − (K x0 + M s_M + C s_C)``, the structural
     residual of the predictor (vehicle loads and moving forces in F; no contact yet). Returns the
@@ -85,12 +104,10 @@ def predictor_residual(S: ti.template(), b, hht: ti.template()):
     """
     nb = S.ipar[IPAR_NB]
     n = nb + S.ipar[IPAR_NV]
-    dt = S.par[PAR_DT]
-    a0, a1, a2, a3, a4, a5 = (S.par[PAR_A0], S.par[PAR_A1], S.par[PAR_A2], S.par[PAR_A3],
-                              S.par[PAR_A4], S.par[PAR_A5])
+    constants = ti.Vector([S.par[PAR_DT], S.par[PAR_A0], S.par[PAR_A1], S.par[PAR_A2], S.par[PAR_A3],
+                           S.par[PAR_A4], S.par[PAR_A5], S.par[PAR_MSCALE]], dt=ti.f64)
     alpha = S.par[PAR_ALPHA]
     beta = S.par[PAR_BETA]
-    mscale = S.par[PAR_MSCALE]
     increment2 = 0.0
     total2 = 0.0
     s1 = 0.0
@@ -110,18 +127,9 @@ def predictor_residual(S: ti.template(), b, hht: ti.template()):
     c3 = 0.0
     if ti.static(S.modal):  # diagonal K, M, C (BAND_C) on the modal coordinates
         for i in range(nb):
-            u = S.u[b, i]
-            v = S.v[b, i]
-            a = S.a[b, i]
-            x = u + dt * v + 0.5 * dt * dt * a
-            S.x[b, i] = x
-            w = S.dweight[i]
-            increment2 += w * (x - u) * (x - u)
-            total2 += w * x * x
-            s_m = a0 * (x - u) - a2 * v - a3 * a
-            if ti.static(hht):
-                s_m *= mscale
-            s_c = a1 * (x - u) - a4 * v - a5 * a
+            x, s_m, s_c, a, d_increment2, d_total2 = predict(S, b, i, constants, hht)
+            increment2 += d_increment2
+            total2 += d_total2
             value = -(S.bkm[BAND_K, i, 0] * x + S.bkm[BAND_M, i, 0] * s_m + S.bkm[BAND_C, i, 0] * s_c)
             if ti.static(hht):
                 value += hht_carry(S, b, i, S.bkm[BAND_M, i, 0] * a)
@@ -130,18 +138,9 @@ def predictor_residual(S: ti.template(), b, hht: ti.template()):
             S.z[b, i] = value
     else:
         for i in range(nb):
-            u = S.u[b, i]
-            v = S.v[b, i]
-            a = S.a[b, i]
-            x = u + dt * v + 0.5 * dt * dt * a
-            S.x[b, i] = x
-            w = S.dweight[i]
-            increment2 += w * (x - u) * (x - u)
-            total2 += w * x * x
-            s_m = a0 * (x - u) - a2 * v - a3 * a
-            if ti.static(hht):
-                s_m *= mscale
-            s_c = a1 * (x - u) - a4 * v - a5 * a
+            x, s_m, s_c, a, d_increment2, d_total2 = predict(S, b, i, constants, hht)
+            increment2 += d_increment2
+            total2 += d_total2
             ki = x + beta * s_c          # what K multiplies
             mi = s_m + alpha * s_c       # what M multiplies
             si, s1, s2, s3 = two_band_row(S, i, ki, k1, k2, k3, mi, m1, m2, m3, s1, s2, s3)
@@ -185,16 +184,11 @@ def predictor_residual(S: ti.template(), b, hht: ti.template()):
                 S.r[b, row] = value
                 S.z[b, row] = value
     for i in range(nb, n):
-        u = S.u[b, i]
-        v = S.v[b, i]
-        a = S.a[b, i]
-        x = u + dt * v + 0.5 * dt * dt * a
-        S.x[b, i] = x
-        w = S.dweight[i]
-        increment2 += w * (x - u) * (x - u)
-        total2 += w * x * x
-        S.t[b, i] = mscale * (a0 * (x - u) - a2 * v - a3 * a)  # s_M (scaled for HHT)
-        S.q[b, i] = a1 * (x - u) - a4 * v - a5 * a  # s_C
+        x, s_m, s_c, a, d_increment2, d_total2 = predict(S, b, i, constants, hht)
+        increment2 += d_increment2
+        total2 += d_total2
+        S.t[b, i] = s_m
+        S.q[b, i] = s_c
     for r in range(S.ipar[IPAR_NV]):  # vehicle rows: F − (K x0 + M s_M + C s_C)
         total = S.load[nb + r]
         mass_times_a = 0.0
