@@ -151,10 +151,12 @@ def largest_accurate_step(table: dict, scheme: str, model: str, reference: tuple
     return None, None, None
 
 
-def explicit_top(table: dict, scheme: str, model: str, modal_frequency: float) -> tuple[float, float]:
-    """The ladder's top for an explicit scheme, 0.99 × its stability limit, and the limit (s)."""
+def explicit_top(table: dict, scheme: str, model: str, modal_frequency: float) -> tuple[float, float, int]:
+    """The ladder's top for an explicit scheme, 0.99 × its stability limit, the limit (s) and the
+    crossing's steps at the top."""
     probe = build(scenario_from_dict(variant(table, scheme, model, 1e-10, modal_frequency)))
-    return 0.99 * probe.stability.dt, probe.stability.dt
+    top = 0.99 * probe.stability.dt
+    return top, probe.stability.dt, max(1, math.ceil(probe.duration / top - 1e-9))
 
 
 def measure(table: dict, scheme: str, kind: str, reference, args, modal_frequency: float) -> dict:
@@ -162,8 +164,7 @@ def measure(table: dict, scheme: str, kind: str, reference, args, modal_frequenc
     row = dict(scheme=scheme, kind=kind, limit=None, estimated=False)
     top = LADDER_TOP
     if scheme in EXPLICIT:
-        top, row["limit"] = explicit_top(table, scheme, kind, modal_frequency)
-        steps = math.ceil(build(scenario_from_dict(variant(table, scheme, kind, top, modal_frequency))).settings.steps)
+        top, row["limit"], steps = explicit_top(table, scheme, kind, modal_frequency)
         if steps > args.max_steps:
             # too long to run whole: the step is the stability limit's (the accuracy at so small a
             # step is not in question, but it is not measured), the wall time extrapolated from a
@@ -173,9 +174,7 @@ def measure(table: dict, scheme: str, kind: str, reference, args, modal_frequenc
             row.update(dt=top, model=m, steps=steps, wall=fixed + per_step * steps, per_step=per_step,
                        errors=None, cg=None, estimated=True)
             return row
-    ladder_top = LADDER_TOP if scheme not in EXPLICIT else top
-    dt, m, errors = largest_accurate_step(table, scheme, kind, reference, args.tolerance, modal_frequency,
-                                          ladder_top)
+    dt, m, errors = largest_accurate_step(table, scheme, kind, reference, args.tolerance, modal_frequency, top)
     if dt is None:
         row.update(dt=None)
         return row

@@ -21,6 +21,8 @@ from . import __version__
 from .scenario import ScenarioError, load_scenario
 
 SHIPPED = "tikwrc.scenarios"
+#: the fewest modes ``tikwrc modes`` shows of an FE bridge
+MODES_AT_LEAST = 6
 
 
 def shipped_scenarios() -> dict[str, Path]:
@@ -420,7 +422,8 @@ def montecarlo(scenario, samples, seed, workers, batch, scheduler, resume, overr
 @click.argument("scenario")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario value.")
 @click.option("--count", type=click.IntRange(min=1), default=None,
-              help="Modes of an FE bridge [default: up to EN 1990 A2's max(30 Hz, 1.5 f1, f3), at least 6].")
+              help=f"Modes of an FE bridge [default: up to EN 1990 A2's max(30 Hz, 1.5 f1, f3), at least "
+                   f"{MODES_AT_LEAST}].")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder [default: out/<scenario name>].")
 def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir: Path | None) -> None:
@@ -428,8 +431,7 @@ def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir:
 
     A modal bridge shows the modes it runs with; an FE bridge its lowest modes, with how many a
     modal bridge would need for EN 1990 A2."""
-    from .modal import (ModalError, en1990_max_frequency, fe_modes, modal_bridge, mode_shape_table,
-                        simply_supported_frequencies)
+    from .modal import ModalError, en1990_max_frequency, modal_bridge, mode_shape_table, simply_supported_frequencies
     from .plotting import plot_modes
     from .results import atomic_write_text
 
@@ -441,13 +443,13 @@ def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir:
     bridge = system.beam
     is_modal = model.scenario.bridge.model == "modal"
     fe = bridge.fe if is_modal else bridge
-    needed = en1990_max_frequency(fe.frequencies(3))
+    # the FE bridge's lowest frequencies are the model's; a modal bridge may keep fewer than three
+    needed = en1990_max_frequency(fe.frequencies(3) if is_modal else model.frequencies)
     if not is_modal:
         try:
-            if count is None:
-                available = len(fe_modes(fe, max_frequency=needed)[0])
-                count = max(6, available)
-            bridge = modal_bridge(fe, count, rayleigh=system.rayleigh)
+            bridge = modal_bridge(fe, count, None if count else needed, rayleigh=system.rayleigh)
+            if count is None and bridge.n_modes < MODES_AT_LEAST:
+                bridge = modal_bridge(fe, MODES_AT_LEAST, rayleigh=system.rayleigh)
         except ModalError as err:
             _fail(f"{path}: --count: {err}")
     freqs = bridge.omega / (2 * np.pi)

@@ -176,25 +176,27 @@ def default_duration(system: CoupledSystem) -> float:
     return (system.beam.length - system.axle_x0.min()) / system.speed
 
 
-def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge, tuple[float, float]]:
-    """The bridge model of ``scenario`` (FE beam or its modes) and the FE beam's Rayleigh
-    ``(α, β)`` (a modal bridge holds its damping in its modal ratios)."""
+def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge, tuple[float, float], np.ndarray]:
+    """The bridge model of ``scenario`` (FE beam or its modes), the FE beam's Rayleigh ``(α, β)``
+    (a modal bridge holds its damping in its modal ratios) and the model's lowest
+    :data:`N_FREQUENCIES` frequencies (Hz)."""
     beam = build_beam_from(scenario)
     b = scenario.bridge
-    f_pair = b.damping_frequencies or _first_distinct(beam)
+    freqs = beam.frequencies(N_FREQUENCIES)
+    f_pair = b.damping_frequencies or _first_distinct(beam, freqs)
     rayleigh = rayleigh_coefficients(b.damping_ratio, *f_pair)
     if b.model == "fe":
-        return beam, rayleigh
+        return beam, rayleigh, freqs
     try:
-        return modal_bridge(beam, b.modes, b.max_frequency, b.modal_damping, rayleigh), rayleigh
+        modes = modal_bridge(beam, b.modes, b.max_frequency, b.modal_damping, rayleigh)
     except ModalError as err:
         raise scenario.error("bridge.modes" if b.modes is not None else "bridge.max_frequency", str(err)) from None
+    return modes, rayleigh, modes.frequencies(N_FREQUENCIES)
 
 
 def build(scenario: Scenario) -> Model:
     """Build the models of ``scenario`` and check that they can run; raise ScenarioError if not."""
-    beam, rayleigh = build_bridge(scenario)
-    freqs = beam.frequencies(N_FREQUENCIES)
+    beam, rayleigh, freqs = build_bridge(scenario)
     vehicles, positions, gaps, keys = scenario_vehicles(scenario)
     system = couple(beam, vehicles, positions, scenario.speed, gravity=scenario.solver.gravity,
                     rayleigh=rayleigh, profile=smooth(), gaps=gaps)
@@ -243,18 +245,16 @@ def _check_explicit(scenario: Scenario, system: CoupledSystem, settings: SolverS
     return limit
 
 
-def _first_distinct(beam: Beam) -> tuple[float, float]:
-    """The first two distinct frequencies (Hz). A chain of n equal simply supported spans has its
-    first frequency n times, so when the lowest six are all one, the lowest n + 1 are looked at;
-    one frequency only if even those are (then Rayleigh's split, see rayleigh_coefficients)."""
-    freqs = beam.frequencies(N_FREQUENCIES)
-    for count in (N_FREQUENCIES, len(beam.span_lengths) + 1):
-        if count > N_FREQUENCIES:
-            freqs = beam.frequencies(count)
-        for f in freqs[1:]:
-            if f > freqs[0] * (1.0 + 1e-6):
-                return float(freqs[0]), float(f)
-    return float(freqs[0]), float(freqs[0])
+def _first_distinct(beam: Beam, lowest: np.ndarray) -> tuple[float, float]:
+    """The first two distinct frequencies (Hz) from the ``lowest`` ones. A chain of n equal simply
+    supported spans has its first frequency n times, so when those are all one, the lowest n + 1
+    are looked at; one frequency only if even those are (then Rayleigh's split, see
+    rayleigh_coefficients)."""
+    freqs = lowest
+    if np.all(freqs[1:] <= freqs[0] * (1.0 + 1e-6)) and len(beam.span_lengths) + 1 > len(freqs):
+        freqs = beam.frequencies(len(beam.span_lengths) + 1)
+    distinct = freqs[freqs > freqs[0] * (1.0 + 1e-6)]
+    return float(freqs[0]), float(distinct[0] if len(distinct) else freqs[0])
 
 
 def sample_profile(model: Model, sample: int, seed: int) -> Profile:
