@@ -64,8 +64,6 @@ def locate_axles(S: ti.template(), b, t):
             shape = hermite(xi, le)
             d = S.edof[e]
             if ti.static(S.modal):  # φ_j(x) of every mode (the modes vanish at the supports)
-                for k in ti.static(range(4)):
-                    S.axw[b, w, k] = shape[k]
                 for j in range(S.ipar[IPAR_NB]):
                     S.psi[b, w, j] = (shape[0] * S.phi[d, j] + shape[1] * S.phi[d + 1, j]
                                       + shape[2] * S.phi[d + 2, j] + shape[3] * S.phi[d + 3, j])

@@ -11,8 +11,8 @@ velocity ``v_n + dt a_n``, which keeps the scheme explicit and second order)::
 
     u_{n+1} = u_n + dt v_n + dt²/2 a_n,   v_{n+1} = v_n + dt/2 (a_n + a_{n+1})
 
-Either way ``a_{n+1} = M⁻¹ (F − K u_{n+1} − C v* + contact forces)``: one two-band product on the
-beam, the vehicles' sparse rows, each wheel's spring from its extension at ``u_{n+1}`` (in
+Either way ``a_{n+1} = M⁻¹ (F − K u_{n+1} − C v* + contact forces)``: a K and a C band product on
+the bridge, the vehicles' sparse rows, each wheel's spring from its extension at ``u_{n+1}`` (in
 contact while compressed: no iteration), then ``M⁻¹`` by the beam mass band's LDLᵀ (factorised
 once by the driver into ``fac``/``dinv``; a lumped mass is its diagonal) and the vehicles'
 block-diagonal ``M⁻¹`` (in ``sptr``/``scol``/``sval``).
@@ -20,11 +20,11 @@ block-diagonal ``M⁻¹`` (in ``sptr``/``scol``/``sval``).
 
 import taichi as ti
 
-from .cg import backward, forward
+from .cg import backward, band_scatter, forward
 from .contact import add_contact_residual, add_moving_forces, contact_forces, locate_axles, update_contact_status
-from .layout import (AXS_PREV, AXS_STATUS, BAND_C, BAND_K, IPAR_NAX, IPAR_NB, IPAR_NV, PAR_ALPHA, PAR_BETA,
-                     PAR_DT, PAR_PHI, PAR_PSI, VV_C, VV_K)
-from .stepper import SAMPLE_STRIDE, Arrays, _f1, _f2, _f3, _i1, _i2, _i3, record, two_band_row
+from .layout import (AXS_PREV, AXS_STATUS, BAND_C, BAND_K, IPAR_NAX, IPAR_NB, IPAR_NV, PAR_DT, PAR_PHI,
+                     PAR_PSI, VV_C, VV_K)
+from .stepper import SAMPLE_STRIDE, Arrays, _f1, _f2, _f3, _i1, _i2, _i3, record
 
 ZHAI, CENTRAL_DIFFERENCE = 0, 1
 SCHEME_CODES = {"zhai": ZHAI, "central_difference": CENTRAL_DIFFERENCE}
@@ -33,42 +33,13 @@ SCHEME_CODES = {"zhai": ZHAI, "central_difference": CENTRAL_DIFFERENCE}
 @ti.func
 def explicit_residual(S: ti.template(), b):
     """``r = F − K x − C q`` (x the new displacements, q the velocity the damping sees): on the
-    beam ``K (x + β q) + M (α q)`` in one scatter loop over both bands."""
+    bridge rows two band products, K of x and C of q (Rayleigh's on an FE bridge, the modal
+    damping on a modal one, whose bands are diagonal), the second into the scratch ``S.t``."""
     nb = S.ipar[IPAR_NB]
-    alpha = S.par[PAR_ALPHA]
-    beta = S.par[PAR_BETA]
-    s1 = 0.0
-    s2 = 0.0
-    s3 = 0.0
-    k1 = 0.0
-    k2 = 0.0
-    k3 = 0.0
-    m1 = 0.0
-    m2 = 0.0
-    m3 = 0.0
-    if ti.static(S.modal):  # diagonal K and C (BAND_C) on the modal coordinates
-        for i in range(nb):
-            S.r[b, i] = -(S.bkm[BAND_K, i, 0] * S.x[b, i] + S.bkm[BAND_C, i, 0] * S.q[b, i])
-    else:
-        for i in range(nb):
-            ki = S.x[b, i] + beta * S.q[b, i]
-            mi = alpha * S.q[b, i]
-            si, s1, s2, s3 = two_band_row(S, i, ki, k1, k2, k3, mi, m1, m2, m3, s1, s2, s3)
-            if i >= 3:
-                S.r[b, i - 3] = -s3
-            s3 = s2
-            s2 = s1
-            s1 = si
-            k3 = k2
-            k2 = k1
-            k1 = ki
-            m3 = m2
-            m2 = m1
-            m1 = mi
-        for k in ti.static(range(3)):
-            row = nb - 3 + k
-            if row >= 0:
-                S.r[b, row] = -(s3 if k == 0 else (s2 if k == 1 else s1))
+    band_scatter(S, BAND_K, S.x, S.r, b)
+    band_scatter(S, BAND_C, S.q, S.t, b)
+    for i in range(nb):
+        S.r[b, i] = -(S.r[b, i] + S.t[b, i])
     for r in range(S.ipar[IPAR_NV]):
         total = S.load[nb + r]
         for j in range(S.vptr[r], S.vptr[r + 1]):

@@ -157,13 +157,11 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     # K̂'s mass coefficient: a0 for Newmark, a0/(1+α) for HHT-α (its equation divided by 1+α)
     a0_mass = a0 * scheme.mass_scale
     modal = is_modal(beam)
+    # Rayleigh's (α, β): the FE kernels fold C = α M + β K into their K and M products; a modal
+    # bridge's kernels read its damping from band C instead
     alpha, beta = system.rayleigh
     band_k, band_m, band_c = beam.stiffness_band(), beam.mass_band(), beam.damping_band(system.rayleigh)
-    if modal:  # the kernels read the modal damping from its band, not from Rayleigh's (α, β)
-        alpha, beta = 0.0, 0.0
-        band_khat = band_k + a0_mass * band_m + a1 * band_c
-    else:
-        band_khat = (1.0 + a1 * beta) * band_k + (a0_mass + a1 * alpha) * band_m
+    band_khat = band_k + a0_mass * band_m + a1 * band_c
 
     vptr, vcol, vval = _vehicle_csr(system, a0_mass, a1)
     blocks = preconditioner_blocks(system, a0_mass, a1)
@@ -230,8 +228,7 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
         sptr=_pad(sprung.indptr if system.n_vehicle_dof else np.zeros(1), np.int32),
         scol=_pad(sprung.indices + nb, np.int32), sval=_pad(sprung.data, float),
         load=system.vehicle_loads(), dweight=dweight, axf=axf, axi=axi.astype(np.int32),
-        pn=p_shape, pdof=(np.zeros(len(p_elem)) if modal else beam.elem_dof[p_elem]).astype(np.int32),
-        rec=_pad(probes.wheels, np.int32),
+        pn=p_shape, pdof=beam.elem_dof[p_elem].astype(np.int32), rec=_pad(probes.wheels, np.int32),
         prof=prof, grid=grid, fac=fac, dinv=dinv,
         delta=np.zeros((batch, nb, 4)),
         axw=np.zeros((batch, system.n_axles, L.N_AXW)), axs=axs,

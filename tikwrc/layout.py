@@ -10,9 +10,9 @@ layout through this module alone.
 #: carried term ``G_n = α/(1+α) (f_int,n − F_n)`` (zero for Newmark)
 VECTORS = ("u", "v", "a", "x", "r", "z", "p", "q", "h", "t", "g")
 
-# beam bands ``bkm`` (4, n_beam, 4): effective K̂ = K + cM M + cC C, then K, M and C (the FE
-# kernels fold Rayleigh's C into their K and M products; a modal bridge's bands are diagonal
-# and its C, the modal damping, is read from BAND_C)
+# beam bands ``bkm`` (4, n_beam, 4): effective K̂ = K + cM M + cC C, then K, M and C (the
+# implicit FE kernel folds Rayleigh's C into its K and M products; the explicit kernel and a
+# modal bridge, whose bands are diagonal, read C from BAND_C)
 BAND_KHAT, BAND_K, BAND_M, BAND_C = 0, 1, 2, 3
 
 # vehicle CSR values ``vval`` (nnz, 4)

@@ -99,6 +99,7 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
     ``static`` is :func:`static_extremes` over ``history.t`` when the caller has it already.
     """
     system = model.system
+    modal = model.scenario.bridge.model == "modal"
     n_spans = len(system.beam.span_lengths)
     dt = model.settings.dt
     cutoff = acceleration_cutoff(model.frequencies)
@@ -158,9 +159,8 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
         stability_limit_dt=model.stability.dt if model.stability is not None else None,
         bridge_mass=model.scenario.bridge.mass,
         bridge_model=model.scenario.bridge.model,
-        bridge_modes=getattr(system.beam, "n_modes", None),
-        bridge_highest_mode_hz=(float(system.beam.omega[-1] / (2 * np.pi))
-                                       if model.scenario.bridge.model == "modal" else None),
+        bridge_modes=system.beam.n_modes if modal else None,
+        bridge_highest_mode_hz=float(system.beam.omega[-1] / (2 * np.pi)) if modal else None,
         axles=system.n_axles,
         dofs=system.n_dof,
         bridge_frequencies_hz=[float(f) for f in model.frequencies],
