@@ -65,3 +65,32 @@ def observed_order(vehicles, channel, window=None, **table):
         coarse = getattr(h, channel)[:, 0]
         errors.append(np.max(np.abs(coarse - fine[::int(round(dt / fine_dt))])[keep]))
     return np.polyfit(np.log(dts), np.log(errors), 1)[0]
+
+
+def mixed_model(bridge: dict | None = None, **solver) -> Model:
+    """The vehicles of every kind on a sine, one dropped from a gap (separation included), on the
+    4.1 beam or ``bridge``; ``solver`` keys added."""
+    return model_of(scenario_table(MIXED, dt=0.002, duration=1.5, irregularity=SINE, solver=solver, bridge=bridge,
+                                   output=dict(probes=[6.25, 20.0], wheels=[0, 1, 2, 3])))
+
+
+def relative_difference(a, b) -> float:
+    """``max |a − b| / max |b|``."""
+    import numpy as np
+
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+def assert_pcg_matches_direct(model: Model, tolerance: float) -> None:
+    """The Taichi PCG run and the scipy direct solve of ``model`` agree within ``tolerance``
+    (relative) on displacements and contact forces, and separate at the same step, which they
+    must do."""
+    from tikwrc.direct import simulate_direct
+    from tikwrc.integrator import simulate
+
+    pcg = simulate(model.system, model.settings, model.probes)[0]
+    direct = simulate_direct(model.system, model.settings, model.probes)
+    assert direct.first_separation_time is not None
+    for name in ("displacement", "wheel_displacement", "wheel_force"):
+        assert relative_difference(getattr(pcg, name), getattr(direct, name)) < tolerance, name
+    assert pcg.first_separation_time == direct.first_separation_time

@@ -8,14 +8,13 @@ from click.testing import CliRunner
 from scipy.signal import find_peaks
 
 from tikwrc.cli import main
-from tikwrc.direct import simulate_direct
-from tikwrc.integrator import simulate
 from tikwrc.model import build
 from tikwrc.montecarlo import Study, run_study
 from tikwrc.runner import run
 from tikwrc.scenario import ScenarioError, load_scenario
 
-from helpers import BEAM_41, EI41, L41, M41, MIXED, SCENARIOS, SINE, TWO_MASS, model_of, scenario_table
+from helpers import (BEAM_41, EI41, L41, M41, SCENARIOS, TWO_MASS, assert_pcg_matches_direct, mixed_model, model_of,
+                     relative_difference, scenario_table)
 
 MOVING_FORCE = [dict(type="moving_force", position=0.0, force=100e3)]
 TWO_MASS_AT_0 = [dict(position=0.0, **TWO_MASS)]
@@ -25,10 +24,6 @@ EN1990_MODES = dict(BEAM_41, model="modal", max_frequency=45.0)
 
 def _modal(modes, **bridge):
     return dict(BEAM_41, model="modal", modes=modes, **bridge)
-
-
-def _relative(a, b):
-    return np.max(np.abs(a - b)) / np.max(np.abs(b))
 
 
 def test_modal_frequencies_are_the_simply_supported_ones():
@@ -71,21 +66,13 @@ def test_modal_bridge_with_every_mode_is_the_fe_bridge():
     fe = run(model_of(scenario_table(TWO_MASS_AT_0, dt=0.001, bridge=dict(BEAM_41, damping_ratio=0.02)))).history
     modal = run(model_of(scenario_table(TWO_MASS_AT_0, dt=0.001, bridge=_modal(78, damping_ratio=0.02)))).history
     for name in ("displacement", "wheel_displacement", "wheel_force"):
-        assert _relative(getattr(modal, name), getattr(fe, name)) < 1e-8, name  # measured 2.5e-9
+        assert relative_difference(getattr(modal, name), getattr(fe, name)) < 1e-8, name  # measured 2.5e-9
 
 
 @pytest.mark.parametrize("solver", [{}, dict(scheme="hht", alpha=-0.1)], ids=["newmark", "hht"])
 def test_modal_kernel_matches_its_direct_solve(solver):
     """Every vehicle kind on a sine, one dropped from a gap (separation), 2 % damping."""
-    m = model_of(scenario_table(MIXED, dt=0.002, duration=1.5, irregularity=SINE, solver=solver,
-                                bridge=_modal(8, damping_ratio=0.02),
-                                output=dict(probes=[6.25, 20.0], wheels=[0, 1, 2, 3])))
-    h = simulate(m.system, m.settings, m.probes)[0]
-    d = simulate_direct(m.system, m.settings, m.probes)
-    assert d.first_separation_time is not None
-    for name in ("displacement", "wheel_displacement", "wheel_force"):
-        assert _relative(getattr(h, name), getattr(d, name)) < 1e-9, name  # measured 3e-10
-    assert h.first_separation_time == d.first_separation_time
+    assert_pcg_matches_direct(mixed_model(_modal(8, damping_ratio=0.02), **solver), 1e-9)  # measured 3e-10
 
 
 def test_modal_damping_ratio_is_the_free_decay():

@@ -3,49 +3,32 @@
 import numpy as np
 import pytest
 
-from tikwrc.direct import simulate_direct
 from tikwrc.integrator import simulate
 from tikwrc.model import build
 from tikwrc.results import lowpass
 from tikwrc.runner import run
 from tikwrc.scenario import ScenarioError, load_scenario
 
-from helpers import MIXED, SCENARIOS, SINE, TWO_MASS, model_of, observed_order, scenario_table
+from helpers import (SCENARIOS, TWO_MASS, assert_pcg_matches_direct, mixed_model, observed_order,
+                     relative_difference)
 
 HHT = dict(scheme="hht", alpha=-0.1)
 
 
-def _mixed(**solver):
-    """The vehicles of every kind on a sine, one dropped from a gap: separation included."""
-    table = scenario_table(MIXED, dt=0.002, duration=1.5, irregularity=SINE, solver=solver,
-                           output=dict(probes=[6.25, 20.0], wheels=[0, 1, 2, 3]))
-    return model_of(table)
-
-
-def _relative(a, b):
-    return np.max(np.abs(a - b)) / np.max(np.abs(b))
-
-
 def test_hht_with_alpha_zero_is_newmark():
     newmark, hht = (simulate(m.system, m.settings, m.probes)[0]
-                    for m in (_mixed(), _mixed(scheme="hht", alpha=0.0)))
+                    for m in (mixed_model(), mixed_model(scheme="hht", alpha=0.0)))
     # a kernel variant of its own (HHT's terms compiled in, multiplied by 0): the same solution to
     # the PCG tolerance (1e-10 of each step's increment); measured 3e-12
     for name in ("displacement", "wheel_displacement", "wheel_force"):
-        assert _relative(getattr(hht, name), getattr(newmark, name)) < 1e-9, name
+        assert relative_difference(getattr(hht, name), getattr(newmark, name)) < 1e-9, name
     assert hht.first_separation_time == newmark.first_separation_time
 
 
 def test_hht_pcg_matches_its_direct_solve():
     """The kernel carries G_n = α/(1+α)(f_n − F_n) by a recursion; the reference weights the
     residual forces of steps n and n+1 explicitly, as HHT's equation is written."""
-    m = _mixed(**HHT)
-    h = simulate(m.system, m.settings, m.probes)[0]
-    d = simulate_direct(m.system, m.settings, m.probes)
-    assert d.first_separation_time is not None
-    for name in ("displacement", "wheel_displacement", "wheel_force"):
-        assert _relative(getattr(h, name), getattr(d, name)) < 1e-9, name  # measured 1e-10
-    assert h.first_separation_time == d.first_separation_time
+    assert_pcg_matches_direct(mixed_model(**HHT), 1e-9)  # measured 1e-10
 
 
 def test_hht_is_second_order_on_a_smooth_rail():
