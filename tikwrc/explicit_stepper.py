@@ -1,5 +1,6 @@
-"""Taichi: the explicit steps — Zhai's two-step method and central differences — in one kernel
-launch per chunk, with the same arrays, recording and contact element as the implicit kernel.
+"""Taichi: the explicit step of one sample — Zhai's two-step method or central differences — with
+the same arrays, recording and contact element as the implicit step (run by
+:func:`tikwrc.kernel.advance`).
 
 Zhai (1996), parameters ψ, φ (the first step with ψ = φ = 0, a_{−1} being unknown)::
 
@@ -24,10 +25,9 @@ from .cg import backward, band_scatter, forward
 from .contact import add_contact_residual, add_moving_forces, contact_forces, locate_axles, update_contact_status
 from .layout import (AXS_PREV, AXS_STATUS, BAND_C, BAND_K, IPAR_NAX, IPAR_NB, IPAR_NV, PAR_DT, PAR_PHI,
                      PAR_PSI, VV_C, VV_K)
-from .stepper import SAMPLE_STRIDE, Arrays, _f1, _f2, _f3, _i1, _i2, _i3, record
+from .stepper import record
 
 ZHAI, CENTRAL_DIFFERENCE = 0, 1
-SCHEME_CODES = {"zhai": ZHAI, "central_difference": CENTRAL_DIFFERENCE}
 
 
 @ti.func
@@ -99,27 +99,3 @@ def explicit_step(S: ti.template(), b, s, t, first, scheme: ti.template()):
         S.a[b, i] = a_new
         S.u[b, i] = S.x[b, i]
     record(S, b, s, t, 0, 1, 0, 0)
-
-
-@ti.kernel
-def advance_explicit(par: _f1, ipar: _i1, bkm: _f3, free: _f1, egeo: _f2, edof: _i1, vptr: _i1, vcol: _i1,
-                     vval: _f2, vwheel: _i1, sptr: _i1, scol: _i1, sval: _f1, load: _f1, dweight: _f1,
-                     axf: _f2, axi: _i2, pn: _f2, pdof: _i1, rec: _i1, prof: _f3, grid: _f3, fac: _f3,
-                     dinv: _f2, delta: _f3, axw: _f3, axs: _i3, bst: _f2, hist: _f3, u: _f2, v: _f2, a: _f2,
-                     x: _f2, r: _f2, z: _f2, p: _f2, q: _f2, h: _f2, t: _f2, g: _f2, phi: _f2, psi: _f3,
-                     step0: ti.i32, n_steps: ti.i32, spread: ti.template(), scheme: ti.template(),
-                     modal: ti.template()):
-    """Advance every sample by ``n_steps`` explicit steps, the first ending at ``(step0 + 1) dt``
-    (``spread`` as in :func:`tikwrc.stepper.advance`)."""
-    S = ti.static(Arrays(par, ipar, bkm, free, egeo, edof, vptr, vcol, vval, vwheel, sptr, scol,
-                         sval, load, dweight, axf, axi, pn, pdof, rec, prof, grid, fac, dinv, delta, axw,
-                         axs, bst, hist, u, v, a, x, r, z, p, q, h, t, g, phi, psi, modal))
-    if ti.static(spread):
-        for b, j in ti.ndrange(u.shape[0], SAMPLE_STRIDE):
-            if j == 0:
-                for s in range(n_steps):
-                    explicit_step(S, b, s, (step0 + s + 1) * S.par[PAR_DT], step0 + s == 0, scheme)
-    else:
-        for b in range(u.shape[0]):
-            for s in range(n_steps):
-                explicit_step(S, b, s, (step0 + s + 1) * S.par[PAR_DT], step0 + s == 0, scheme)

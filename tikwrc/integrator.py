@@ -288,18 +288,17 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     """Run the crossing with the Taichi PCG solver; one :class:`History` per rail profile.
 
     ``profiles`` defaults to the system's own. ``parallel_samples`` runs each sample of the
-    batch on a thread of its own (see :func:`tikwrc.stepper.advance`). Ctrl-C between chunks
+    batch on a thread of its own (see :func:`tikwrc.kernel.advance`). Ctrl-C between chunks
     stops the run and returns what was finished, marked ``interrupted``.
     """
     import taichi as ti
 
     from .runtime import current_arch
-    from .stepper import ARRAY_NAMES, INT_ARRAYS, advance
+    from .kernel import SCHEME_CODES, advance
+    from .stepper import ARRAY_NAMES, INT_ARRAYS
 
     if current_arch() is None:
         raise RuntimeError("call tikwrc.runtime.init() before simulate()")
-    if settings.scheme in EXPLICIT:
-        from .explicit_stepper import SCHEME_CODES, advance_explicit
     modal = is_modal(system.beam)
     profiles = [system.profile] if profiles is None else list(profiles)
     systems = [dataclasses.replace(system, profile=p) for p in profiles]
@@ -324,10 +323,7 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
         while done < total:
             chunk = max(1, min(chunk, total - done, capacity))
             started = time.perf_counter()
-            if settings.scheme in EXPLICIT:
-                advance_explicit(*args, done, chunk, parallel_samples, SCHEME_CODES[settings.scheme], modal)
-            else:
-                advance(*args, done, chunk, parallel_samples, settings.scheme == "hht", modal)
+            advance(*args, done, chunk, parallel_samples, SCHEME_CODES[settings.scheme], modal)
             rows = device["hist"].to_numpy()[:, :chunk]
             elapsed = time.perf_counter() - started
             timings.append((chunk, elapsed))

@@ -1,10 +1,9 @@
-"""Taichi: the implicit Newmark-β step, whole, in one kernel launch per chunk of steps.
+"""Taichi: the implicit Newmark-β (and HHT-α) step of one sample, whole, and the kernels' arrays.
 
-``advance`` runs ``n_steps`` steps of every sample in the batch: the outer loop over samples is
-the parallel one (a CPU thread or a GPU thread per sample); each sample's step — locate the
-axles, predict, form the residual, resolve the contact status with factorisations and PCG
-solves, update, record — runs serially inside it. Histories go to the preallocated ``hist``
-array, which the driver copies out once per chunk.
+A sample's step — locate the axles, predict, form the residual, resolve the contact status with
+factorisations and PCG solves, update, record — runs serially (:func:`tikwrc.kernel.advance`
+runs the samples of a batch in parallel, a chunk of steps per launch). Histories go to the
+preallocated ``hist`` array, which the driver copies out once per chunk.
 
 HHT-α's ``M a_{n+1} + (1+α) f_{n+1} − α f_n = (1+α) F_{n+1} − α F_n`` (f the internal forces,
 contact springs included), divided by 1+α, is Newmark's equation with M scaled by 1/(1+α) and
@@ -35,12 +34,6 @@ from .layout import (AXF_STATIC, AXI_DOF, AXS_PREV, AXS_STATUS, AXW_F_PROFILE, A
                      STAT_CG_ITERATIONS,
                      STAT_CG_UNCONVERGED, STAT_CONTACT_ITERATIONS, STAT_FORCE_MAX, STAT_FORCE_MIN,
                      STAT_SEPARATED, STAT_UNLOADING, STAT_UNSETTLED, VECTORS, VV_C, VV_K, VV_M)
-
-#: Taichi 1.7's CPU backend hands the iterations of a parallel loop to its threads in blocks of
-#: 512 (measured: a loop over 4 samples ran on one thread, neither ti.loop_config nor the
-#: cpu block settings changed it); samples 512 iterations apart each get a block of their own,
-#: so the samples of a batch run on all cores.
-SAMPLE_STRIDE = 512
 
 #: the kernel's arrays, in argument order (see tikwrc.layout for their shapes)
 ARRAY_NAMES = ("par ipar bkm free egeo edof vptr vcol vval vwheel sptr scol sval load dweight "
@@ -330,42 +323,4 @@ def newmark_step(S: ti.template(), b, s, t, hht: ti.template()):
     record(S, b, s, t, cg_iterations, passes, unsettled, unconverged)
 
 
-_f1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
-_f2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
-_f3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
-_i1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
-_i2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
-_i3 = ti.types.ndarray(dtype=ti.i32, ndim=3)
-
-
-@ti.kernel
-def advance(par: _f1, ipar: _i1, bkm: _f3, free: _f1, egeo: _f2, edof: _i1, vptr: _i1, vcol: _i1,
-            vval: _f2, vwheel: _i1, sptr: _i1, scol: _i1, sval: _f1, load: _f1, dweight: _f1,
-            axf: _f2, axi: _i2, pn: _f2, pdof: _i1, rec: _i1, prof: _f3, grid: _f3, fac: _f3,
-            dinv: _f2, delta: _f3, axw: _f3, axs: _i3, bst: _f2, hist: _f3, u: _f2, v: _f2, a: _f2, x: _f2,
-            r: _f2, z: _f2, p: _f2, q: _f2, h: _f2, t: _f2, g: _f2, phi: _f2, psi: _f3, step0: ti.i32,
-            n_steps: ti.i32, spread: ti.template(), hht: ti.template(), modal: ti.template()):
-    """Advance every sample by ``n_steps`` steps, the first ending at ``(step0 + 1) dt``.
-
-    With ``spread``, the samples are spread SAMPLE_STRIDE iterations apart so that each runs on
-    a thread of its own; without, they share one thread, which is 10–20 % faster per step for a
-    lone sample (measured on the flagship). The two compile to different code: a study uses
-    one of them for all its batches, so that its rows do not depend on the batch size. ``hht``
-    compiles HHT-α's terms in (a variant of its own, so Newmark pays nothing for them), ``modal``
-    the modal bridge's coupling (``phi``: the FE modes, ``psi``: φ_j at each axle).
-    """
-    S = ti.static(Arrays(par, ipar, bkm, free, egeo, edof, vptr, vcol, vval, vwheel, sptr, scol,
-                         sval, load, dweight, axf, axi, pn, pdof, rec, prof, grid, fac, dinv, delta, axw,
-                         axs, bst, hist, u, v, a, x, r, z, p, q, h, t, g, phi, psi, modal))
-    if ti.static(spread):
-        for b, j in ti.ndrange(u.shape[0], SAMPLE_STRIDE):
-            if j == 0:
-                for s in range(n_steps):
-                    newmark_step(S, b, s, (step0 + s + 1) * S.par[PAR_DT], hht)
-    else:
-        for b in range(u.shape[0]):
-            for s in range(n_steps):
-                newmark_step(S, b, s, (step0 + s + 1) * S.par[PAR_DT], hht)
-
-
-__all__ = ["advance", "ARRAY_NAMES", "INT_ARRAYS", "N_STATS"]
+__all__ = ["ARRAY_NAMES", "INT_ARRAYS", "N_STATS", "newmark_step"]
