@@ -49,6 +49,21 @@ def test_max_frequency_keeps_the_modes_below_it():
     assert bridge.n_modes == 3 and bridge.omega[-1] / (2 * np.pi) == pytest.approx(43.0, rel=1e-3)
 
 
+def test_a_cutoff_derived_from_a_mode_keeps_that_mode():
+    """Issue 11 item 1: EN 1990's cutoff is f3 itself; another eigen-solve (or BLAS) finds f3
+    ~1e-8 higher, which must not drop it (``tikwrc modes`` said 2 modes for f3 = 43 Hz)."""
+    from tikwrc.modal import FREQUENCY_TOLERANCE, fe_modes, modes_up_to
+
+    fe = model_of(scenario_table(MOVING_FORCE, bridge=BEAM_41)).system.beam
+    f3 = fe.frequencies(3)[2]
+    low = f3 * (1.0 - 1e-8)  # the cutoff as the other solve had it
+    omega, _ = fe_modes(fe, max_frequency=low)
+    assert len(omega) == 3
+    assert modes_up_to(omega / (2 * np.pi), low) == 3
+    # a mode clearly above the cutoff is still left out
+    assert modes_up_to(omega / (2 * np.pi), f3 * (1.0 - 10 * FREQUENCY_TOLERANCE)) == 2
+
+
 @pytest.mark.parametrize("vehicles", [MOVING_FORCE, TWO_MASS_AT_0], ids=["moving_force", "two_mass"])
 def test_modal_bridge_matches_the_fe_bridge(vehicles):
     fe = run(model_of(scenario_table(vehicles, dt=0.001))).summary

@@ -431,7 +431,8 @@ def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir:
 
     A modal bridge shows the modes it runs with; an FE bridge its lowest modes, with how many a
     modal bridge would need for EN 1990 A2."""
-    from .modal import ModalError, en1990_max_frequency, modal_bridge, mode_shape_table, simply_supported_frequencies
+    from .modal import (FREQUENCY_TOLERANCE, ModalError, en1990_max_frequency, modal_bridge, mode_shape_table, modes_up_to,
+                        simply_supported_frequencies)
     from .plotting import plot_modes
     from .results import atomic_write_text
 
@@ -462,9 +463,9 @@ def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir:
         if analytic is not None:
             line += f"     {analytic[j]:<22.5g}  {f / analytic[j] - 1:+.2e}"
         click.echo(line)
-    enough = int(np.sum(freqs <= needed))
+    enough = modes_up_to(freqs, needed)
     click.echo(f"  EN 1990 A2 asks for the modes up to max(30 Hz, 1.5 f1, f3) = {needed:.4g} Hz: "
-               f"{enough} mode(s) here" + ("" if freqs[-1] >= needed or not is_modal
+               f"{enough} mode(s) here" + ("" if freqs[-1] >= needed * (1.0 - FREQUENCY_TOLERANCE) or not is_modal
                                            else "; the modal bridge stops below it"))
     out_dir = out_dir or Path("out") / path.stem
     out_dir.mkdir(parents=True, exist_ok=True)

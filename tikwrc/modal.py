@@ -23,12 +23,17 @@ import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
 from .beam import BANDWIDTH, Beam
+from .errors import TikwrcError
 
 #: the reduced FE size up to which the modes come from a dense solve
 DENSE_LIMIT = 1200
+#: relative tolerance of "a mode up to f Hz": two eigen-solves of one beam (dense and ARPACK,
+#: or another BLAS) agree to ~1e-8, so a cutoff derived from a frequency (EN 1990's f3) must
+#: not drop that same frequency found 1e-8 higher by another solve
+FREQUENCY_TOLERANCE = 1e-6
 
 
-class ModalError(ValueError):
+class ModalError(TikwrcError, ValueError):
     """The requested modes cannot be had from this FE beam."""
 
 
@@ -152,7 +157,7 @@ def fe_modes(beam: Beam, count: int | None = None, max_frequency: float | None =
     the first ``count`` modes or all those up to ``max_frequency`` (Hz)."""
     k, m = beam.reduced_matrices()
     n = k.shape[0]
-    limit = None if max_frequency is None else (2.0 * np.pi * max_frequency) ** 2
+    limit = None if max_frequency is None else (2.0 * np.pi * max_frequency * (1.0 + FREQUENCY_TOLERANCE)) ** 2
     if count is not None and count > n:
         raise ModalError(f"{count} modes asked of a beam with {n} free DOFs; refine the mesh "
                          f"(bridge.elements_per_span)")
@@ -205,6 +210,12 @@ def modal_bridge(beam: Beam, count: int | None = None, max_frequency: float | No
         given = np.atleast_1d(np.asarray(damping_ratios, dtype=float))
         ratios = np.concatenate([given, np.full(max(0, len(omega) - len(given)), given[-1])])[:len(omega)]
     return ModalBridge(fe=beam, shapes=shapes, omega=omega, damping_ratios=np.ascontiguousarray(ratios))
+
+
+def modes_up_to(frequencies: np.ndarray, cutoff: float) -> int:
+    """How many of the ascending ``frequencies`` (Hz) are at or below ``cutoff`` (Hz), within
+    :data:`FREQUENCY_TOLERANCE` (see there)."""
+    return int(np.sum(np.asarray(frequencies) <= cutoff * (1.0 + FREQUENCY_TOLERANCE)))
 
 
 def en1990_max_frequency(frequencies: np.ndarray) -> float:
