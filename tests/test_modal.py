@@ -226,4 +226,11 @@ def test_rayleigh_damping_is_fitted_at_the_first_two_distinct_frequencies_of_a_l
     bridge = dict(BEAM_41, spans=[25.0] * 7, model="modal", modes=8, damping_ratio=0.02)
     modes = model_of(scenario_table(MOVING_FORCE, bridge=bridge)).system.beam
     assert modes.omega[7] > 3.9 * modes.omega[6]
-    np.testing.assert_allclose(modes.damping_ratios[[0, 6, 7]], 0.02, rtol=1e-9)
+    # the fit frequencies (modes 1 and 8) have the ratio asked for to round-off
+    np.testing.assert_allclose(modes.damping_ratios[[0, 7]], 0.02, rtol=1e-12)
+    # the seventh copy of the first frequency differs from the first by the eigen-solve's
+    # resolution of a repeated root (measured 4e-9); ζ moves with it by |d ln ζ / d ln ω| = 0.6
+    # at f1 for a fit at f1 and 4 f1, not by more
+    spread = abs(modes.omega[6] / modes.omega[0] - 1.0)
+    assert spread < 1e-7
+    assert abs(modes.damping_ratios[6] / 0.02 - 1.0) <= 0.61 * spread + 1e-12

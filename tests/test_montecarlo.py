@@ -55,7 +55,7 @@ def reference(tmp_path_factory):
 
 def test_rows_hold_the_summary_quantities_of_each_sample(reference):
     header, rows, dropped = read_rows(reference / "samples.csv")
-    assert dropped == 0 and header[:2] == ["sample", "seed"] and tuple(header[2:]) == QUANTITIES
+    assert dropped == 0 and header[:2] == ["sample", "seed"] and tuple(header[2:-1]) == QUANTITIES and header[-1] == "check"
     assert [int(r[0]) for r in rows] == list(range(6)) and {r[1] for r in rows} == {"7"}
     daf = [float(r[header.index("daf")]) for r in rows]
     assert len(set(daf)) == 6  # every sample its own rail

@@ -18,6 +18,7 @@ import click
 import numpy as np
 
 from . import __version__
+from .errors import TikwrcError
 from .scenario import ScenarioError, load_scenario
 
 SHIPPED = "tikwrc.scenarios"
@@ -82,17 +83,38 @@ def _load(scenario: str, overrides: tuple[str, ...]):
     return build(load_scenario(path, overrides)), path
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Commands(click.Group):
+    """The command group: every :class:`~tikwrc.errors.TikwrcError` a command raises ends as one
+    line on stderr and exit status 2, whichever command and layer raised it."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except TikwrcError as err:
+            click.echo(f"error: {err}", err=True)
+            ctx.exit(2)
+
+
+#: an output folder option: a plain path, checked by tikwrc.outdir (one line, not click's usage error)
+OUT_PATH = click.Path(path_type=Path)
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="tikwrc")
 @click.option("-v", "--verbose", is_flag=True, help="Log what the library does.")
 def main(verbose: bool) -> None:
     """tikwrc: trains crossing railway bridges, with wheel–rail contact elements."""
+    import signal
+
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    if sys.platform != "win32":
+        # SIGTERM stops every command as Ctrl-C does: what finished is written
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
 
 
 @main.command()
 @click.argument("scenario")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.option("--out", "out_dir", type=OUT_PATH, default=None,
               help="Output folder [default: out/<scenario name>].")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a scenario value by its dotted key, e.g. --set speed=30 --set vehicles.0.mass=6000.")
@@ -104,23 +126,19 @@ def main(verbose: bool) -> None:
 def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: str, solver: str | None,
         no_plots: bool) -> None:
     """Run SCENARIO (a TOML file or a shipped scenario's name); write summary.json, history.csv, plots."""
-    from .runtime import BackendError
-    from .runner import SolverChoiceError, write_outputs
+    from .outdir import output_folder
+    from .runner import expected_output_bytes, write_outputs
     from .runner import run as run_model
 
-    try:
-        model, path = _load(scenario, overrides)
-    except ScenarioError as err:
-        _fail(str(err))
+    model, path = _load(scenario, overrides)
     out_dir = out_dir or Path("out") / path.stem
-    progress = _LazyProgress(f"{model.scenario.name[:40]}")
-    try:
-        result = run_model(model, solver=solver, arch=arch, progress=progress)
-    except (BackendError, SolverChoiceError) as err:
-        _fail(str(err))
-    finally:
-        progress.close()
-    written = write_outputs(result, out_dir, plots=not no_plots)
+    with output_folder(out_dir, expected_output_bytes(model, plots=not no_plots)):
+        progress = _LazyProgress(f"{model.scenario.name[:40]}")
+        try:
+            result = run_model(model, solver=solver, arch=arch, progress=progress)
+        finally:
+            progress.close()
+        written = write_outputs(result, out_dir, plots=not no_plots)
     s = result.summary
     click.echo(f"{s['scenario']}: {s['steps']} steps of {s['dt']:g} s in {s['wall_time']:.2f} s ({s['solver']})")
     click.echo(f"  midspan deflection min {s['midspan_displacement_min']:.6g} m, static {s['static_midspan_displacement']:.6g} m, "
@@ -209,7 +227,7 @@ def _scenario_draw(scenario: str, overrides: tuple[str, ...], dx: float):
 @click.option("--wavelengths", default="1:120", show_default=True, help="Band MIN:MAX (m).")
 @click.option("--terms", type=click.IntRange(min=1), default=2000, show_default=True, help="Spectral lines.")
 @click.option("--scale", type=click.FloatRange(min=0.0), default=1.0, show_default=True, help="Amplitude factor.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("out/irregularity"),
+@click.option("--out", "out_dir", type=OUT_PATH, default=Path("out/irregularity"),
               show_default=True)
 @click.option("--list", "list_models", is_flag=True, help="List the PSD models with their parameters.")
 def irregularity(psd_name, psd_file, scenario, overrides, length, dx, seed, sample, wavelengths, terms, scale,
@@ -236,15 +254,17 @@ def irregularity(psd_name, psd_file, scenario, overrides, length, dx, seed, samp
     except (ScenarioError, ProfileError, click.BadParameter) as err:
         _fail(str(err.message if isinstance(err, click.BadParameter) else err))
     from .plotting import plot_profile
-    from .results import atomic_write_text
+    from .files import atomic_write_text
 
-    out_dir.mkdir(parents=True, exist_ok=True)
     import io
+
+    from .outdir import output_folder
 
     buffer = io.StringIO()
     np.savetxt(buffer, np.column_stack([draw.x, draw.f]), fmt="%.10g", delimiter=",", header="x,f", comments="")
-    atomic_write_text(out_dir / "profile.csv", buffer.getvalue())
-    written = [out_dir / "profile.csv"] + plot_profile(draw, out_dir)
+    with output_folder(out_dir, len(buffer.getvalue()) + 1_000_000):
+        atomic_write_text(out_dir / "profile.csv", buffer.getvalue())
+        written = [out_dir / "profile.csv"] + plot_profile(draw, out_dir)
     click.echo(f"{draw.label}: {len(draw.x)} points over {draw.x[-1] - draw.x[0]:g} m")
     if draw.target_std is not None:
         band_text = f" over {draw.band[0]:g}–{draw.band[1]:g} m" if draw.band else ""
@@ -276,7 +296,7 @@ def _range(text: str) -> tuple[float, float, float]:
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Processes [default: the CPU count].")
 @click.option("--resume", is_flag=True, help="Keep the rows already in DIR/sweep.csv and run the rest.")
 @click.option("--arch", type=click.Choice(["cpu", "gpu", "cuda", "vulkan"]), default="cpu", show_default=True)
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.option("--out", "out_dir", type=OUT_PATH, default=None,
               help="Output folder [default: out/<scenario name>-sweep].")
 def sweep(scenario, speed_range, unit, ratio_range, overrides, workers, resume, arch, out_dir) -> None:
     """Run SCENARIO at each speed; write sweep.csv (a row per speed) and sweep.png.
@@ -285,8 +305,6 @@ def sweep(scenario, speed_range, unit, ratio_range, overrides, workers, resume, 
     --resume completes them.
     """
     import os
-    import signal
-
     from .sweep import SweepError, SweepPlan, grid, read_table, run_sweep, speed_ratio
 
     if (speed_range is None) == (ratio_range is None):
@@ -311,10 +329,9 @@ def sweep(scenario, speed_range, unit, ratio_range, overrides, workers, resume, 
         if bar is not None:
             bar.update(done - bar.pos)
 
-    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops like Ctrl-C
     try:
         rows, interrupted = run_sweep(plan, out_dir, len(model.scenario.bridge.spans), workers=workers,
-                                      resume=resume, arch=arch, progress=progress)
+                                      resume=resume, arch=arch, progress=progress, scenario=model.scenario)
     except SweepError as err:
         _fail(str(err))
     finally:
@@ -345,7 +362,7 @@ def sweep(scenario, speed_range, unit, ratio_range, overrides, workers, resume, 
 @click.option("--resume", is_flag=True, help="Keep the samples already in DIR/samples.csv and run the rest.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario value.")
 @click.option("--arch", type=click.Choice(["cpu", "gpu", "cuda", "vulkan"]), default="cpu", show_default=True)
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.option("--out", "out_dir", type=OUT_PATH, default=None,
               help="Output folder [default: out/<scenario name>-montecarlo].")
 @click.option("--no-plots", is_flag=True, help="Skip the PNG plots.")
 def montecarlo(scenario, samples, seed, workers, batch, scheduler, resume, overrides, arch, out_dir, no_plots) -> None:
@@ -354,8 +371,6 @@ def montecarlo(scenario, samples, seed, workers, batch, scheduler, resume, overr
     Ctrl-C (or SIGTERM) keeps the finished samples; --resume completes the study. The rows do
     not depend on --workers, --batch or --scheduler.
     """
-    import signal
-
     from .montecarlo import DEFAULT_BATCH, PLOTTED, Study, StudyError, check_random, run_study, sample_values
     from .runtime import BackendError
 
@@ -376,7 +391,6 @@ def montecarlo(scenario, samples, seed, workers, batch, scheduler, resume, overr
         if bar is not None:
             bar.update(done - bar.pos)
 
-    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops like Ctrl-C
     try:
         outcome = run_study(study, model, out_dir, workers=workers, batch=batch, scheduler=scheduler,
                             resume=resume, arch=arch, progress=progress)
@@ -424,7 +438,7 @@ def montecarlo(scenario, samples, seed, workers, batch, scheduler, resume, overr
 @click.option("--count", type=click.IntRange(min=1), default=None,
               help=f"Modes of an FE bridge [default: up to EN 1990 A2's max(30 Hz, 1.5 f1, f3), at least "
                    f"{MODES_AT_LEAST}].")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+@click.option("--out", "out_dir", type=OUT_PATH, default=None,
               help="Output folder [default: out/<scenario name>].")
 def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir: Path | None) -> None:
     """Print the bridge's natural frequencies; write modes.csv and mode_shapes.png.
@@ -433,8 +447,9 @@ def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir:
     modal bridge would need for EN 1990 A2."""
     from .modal import (FREQUENCY_TOLERANCE, ModalError, en1990_max_frequency, modal_bridge, mode_shape_table, modes_up_to,
                         simply_supported_frequencies)
+    from .files import atomic_write_text
+    from .outdir import output_folder
     from .plotting import plot_modes
-    from .results import atomic_write_text
 
     try:
         model, path = _load(scenario, overrides)
@@ -468,14 +483,14 @@ def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir:
                f"{enough} mode(s) here" + ("" if freqs[-1] >= needed * (1.0 - FREQUENCY_TOLERANCE) or not is_modal
                                            else "; the modal bridge stops below it"))
     out_dir = out_dir or Path("out") / path.stem
-    out_dir.mkdir(parents=True, exist_ok=True)
-    rows = ["mode,frequency_hz,damping_ratio"] + [f"{j + 1},{f:.10g},{z:.6g}" for j, (f, z)
-                                                  in enumerate(zip(freqs, bridge.damping_ratios))]
-    csv = out_dir / "modes.csv"
-    atomic_write_text(csv, "\n".join(rows) + "\n")
-    x, shapes = mode_shape_table(bridge)
-    supports = np.unique(np.concatenate([fe.span_starts, [fe.length]]))
-    png = plot_modes(x, shapes, freqs, supports, out_dir, f"{model.scenario.name}: {kind}")
+    with output_folder(out_dir):
+        rows = ["mode,frequency_hz,damping_ratio"] + [f"{j + 1},{f:.10g},{z:.6g}" for j, (f, z)
+                                                      in enumerate(zip(freqs, bridge.damping_ratios))]
+        csv = out_dir / "modes.csv"
+        atomic_write_text(csv, "\n".join(rows) + "\n")
+        x, shapes = mode_shape_table(bridge)
+        supports = np.unique(np.concatenate([fe.span_starts, [fe.length]]))
+        png = plot_modes(x, shapes, freqs, supports, out_dir, f"{model.scenario.name}: {kind}")
     click.echo(f"  wrote {csv}, {png}")
 
 

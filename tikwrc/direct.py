@@ -18,10 +18,12 @@ from .integrator import ProgressCallback, SolverSettings
 from .recording import History, Probes, Recorder, stack_history
 from .statics import initial_state
 from .system import CoupledSystem
+from .threads import pinned
 
 _log = logging.getLogger(__name__)
 
 
+@pinned
 def simulate_direct(system: CoupledSystem, settings: SolverSettings, probes: Probes,
                     progress: ProgressCallback | None = None,
                     step_callback: Callable[[int, np.ndarray], None] | None = None) -> History:

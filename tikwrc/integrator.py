@@ -23,6 +23,7 @@ from .modal import ModalBridge
 from .recording import History, Probes, Recorder, stack_history
 from .statics import InitialState, initial_state
 from .system import CoupledSystem, preconditioner_blocks
+from .threads import pinned
 
 _log = logging.getLogger(__name__)
 
@@ -281,6 +282,7 @@ def _initial_row(system: CoupledSystem, probes: Probes, state: InitialState) -> 
     return {k: np.asarray(v)[None] for k, v in row.items()}
 
 
+@pinned
 def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
              profiles: Sequence[Profile] | None = None,
              progress: ProgressCallback | None = None,
@@ -293,8 +295,8 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     """
     import taichi as ti
 
-    from .runtime import current_arch
     from .kernel import SCHEME_CODES, advance
+    from .runtime import current_arch
     from .stepper import ARRAY_NAMES, INT_ARRAYS
 
     if current_arch() is None:

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import TikwrcError
+
 #: Up to this many sine terms the kernels sum the sines at every wheel and step; beyond it the
 #: profile is tabulated. Measured by scripts/bench_irregularity.py (400 wheels, time per step):
 #: equal at 1–4 terms, sines 1.15× slower at 8, 2.6× at 64, 55× at 2000; the grid is flat.
@@ -35,7 +37,7 @@ SINE_TERMS_MAX = 4
 POINTS_PER_WAVELENGTH = 24
 
 
-class ProfileError(ValueError):
+class ProfileError(TikwrcError, ValueError):
     """A profile that cannot serve the run (bad table, or too short for the track)."""
 
 

@@ -24,6 +24,7 @@ import scipy.sparse.linalg as spla
 
 from .beam import BANDWIDTH, Beam
 from .errors import TikwrcError
+from .threads import pinned
 
 #: the reduced FE size up to which the modes come from a dense solve
 DENSE_LIMIT = 1200
@@ -150,6 +151,7 @@ class ModalBridge:
         return self.omega[:count] / (2.0 * np.pi)
 
 
+@pinned
 def fe_modes(beam: Beam, count: int | None = None, max_frequency: float | None = None
              ) -> tuple[np.ndarray, np.ndarray]:
     """The lowest modes of the FE beam: ``(omega (rad/s), shapes (n_dof, N))``, mass-normalised,

@@ -16,15 +16,34 @@ import numpy as np
 
 from .beam import Beam, build_beam, rayleigh_coefficients
 from .integrator import Newmark, SolverSettings
+from .irregularity import (
+    Profile,
+    ProfileError,
+    SineProfile,
+    for_kernels,
+    measured_profile,
+    psd_from_csv,
+    psd_model,
+    random_profile,
+    smooth,
+    tabulate,
+)
 from .modal import ModalBridge, ModalError, modal_bridge
-from .irregularity import (Profile, ProfileError, SineProfile, for_kernels, measured_profile, psd_from_csv,
-                           psd_model, random_profile, smooth, tabulate)
 from .recording import Probes, default_probes
 from .scenario import EXPLICIT_SCHEMES, Scenario, VehicleSpec
 from .stability import StabilityLimit
 from .system import CoupledSystem, couple
+from .threads import pinned
 from .trains import TrainError, named_train, named_vehicle, place
-from .vehicle import CarParameters, Vehicle, car, moving_force, sprung_load, sprung_mass, two_mass
+from .vehicle import (
+    CarParameters,
+    Vehicle,
+    car,
+    moving_force,
+    sprung_load,
+    sprung_mass,
+    two_mass,
+)
 
 #: how many bridge frequencies a run reports
 N_FREQUENCIES = 6
@@ -191,9 +210,20 @@ def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge, tuple[float, f
         modes = modal_bridge(beam, b.modes, b.max_frequency, b.modal_damping, rayleigh)
     except ModalError as err:
         raise scenario.error("bridge.modes" if b.modes is not None else "bridge.max_frequency", str(err)) from None
+    if b.damping_frequencies is None and b.modal_damping is None:
+        # one source: fit at the modal bridge's own frequencies where it has them, so that its
+        # ratio at a fit frequency is the one asked for to round-off, not to the ~1e-9 at which
+        # two eigen-solves of a chain's repeated frequency agree
+        own = modes.omega / (2.0 * np.pi)
+        distinct = own[own > own[0] * (1.0 + 1e-6)]
+        own_pair = (float(own[0]), float(distinct[0]) if len(distinct) else f_pair[1])
+        rayleigh = rayleigh_coefficients(b.damping_ratio, *own_pair)
+        alpha, beta = rayleigh
+        modes = dataclasses.replace(modes, damping_ratios=alpha / (2.0 * modes.omega) + 0.5 * beta * modes.omega)
     return modes, rayleigh, modes.frequencies(N_FREQUENCIES)
 
 
+@pinned
 def build(scenario: Scenario) -> Model:
     """Build the models of ``scenario`` and check that they can run; raise ScenarioError if not."""
     beam, rayleigh, freqs = build_bridge(scenario)
@@ -257,6 +287,7 @@ def _first_distinct(beam: Beam, lowest: np.ndarray) -> tuple[float, float]:
     return float(freqs[0]), float(distinct[0] if len(distinct) else freqs[0])
 
 
+@pinned
 def sample_profile(model: Model, sample: int, seed: int) -> Profile:
     """The rail profile of Monte Carlo sample ``sample`` of study ``seed`` (the scenario's own
     profile for a deterministic irregularity)."""

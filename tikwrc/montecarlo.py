@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import multiprocessing
 import os
 import threading
 import time
@@ -28,11 +27,26 @@ from pathlib import Path
 
 import numpy as np
 
-from .results import atomic_write_text
+from .batches import (
+    CHECK,
+    differences,
+    digest,
+    read_checked_rows,
+    run_in_pool,
+    scenario_identity,
+    warn_dropped,
+    with_check,
+)
+from .errors import TikwrcError
+from .files import atomic_write_text
+from .outdir import output_folder
 from .statistics import CONFIDENCE, PERCENTILES, RESAMPLES, describe, proportion
-from .tables import append_row, numeric, read_rows, row_cells, write_table
+from .tables import append_row, numeric, row_cells, write_table
+from .threads import pinned
 
 _log = logging.getLogger(__name__)
+#: the scenario keys a study sets per sample: not part of its identity
+PER_SAMPLE_KEYS = ("irregularity.seed", "irregularity.sample")
 
 #: the peak quantities of ``summary.json`` a sample's row keeps, under the same names
 QUANTITIES = ("daf", "midspan_displacement_min", "midspan_displacement_max", "midspan_acceleration_max_abs",
@@ -44,38 +58,44 @@ SPAN_KEYS = ("daf", "midspan_displacement_min", "midspan_acceleration_max_abs")
 PLOTTED = ("daf", "midspan_acceleration_max_abs", "contact_unloading_max", "midspan_displacement_min")
 #: columns that are bookkeeping, not outcomes: no statistics
 _NOT_STATISTICS = ("sample", "seed", "separated", "cg_iterations_max", "cg_unconverged_steps",
-                   "contact_unsettled_steps")
+                   "contact_unsettled_steps", CHECK)
 DEFAULT_BATCH = 4
-#: a pool whose workers keep dying without finishing anything is given up after this many restarts
-MAX_POOL_RESTARTS = 3
 
 
-class StudyError(ValueError):
+class StudyError(TikwrcError, ValueError):
     """A study that cannot start: a bad option, or a resume of a different study."""
 
 
 def columns(n_spans: int) -> tuple[str, ...]:
     """``samples.csv``'s header: sample, seed, the quantities, then each span's (several spans)."""
     spans = tuple(f"span{s + 1}_{key}" for s in range(n_spans) for key in SPAN_KEYS) if n_spans > 1 else ()
-    return ("sample", "seed") + QUANTITIES + spans
+    return ("sample", "seed") + QUANTITIES + spans + (CHECK,)
 
 
 @dataclass(frozen=True)
 class Study:
     """What a study is: the scenario file (absolute path), its ``--set`` overrides, the seed,
-    and how many samples (indices 0 … samples − 1)."""
+    how many samples (indices 0 … samples − 1), and the resolved scenario (see
+    :func:`tikwrc.batches.scenario_identity`) that its rows depend on."""
 
     scenario: str
     overrides: tuple[str, ...]
     seed: int
     samples: int
+    resolved: dict = dataclasses.field(default_factory=dict, compare=False)
 
     def identity(self) -> dict:
-        """What must match for a resume (the sample count may grow)."""
-        return {"scenario": self.scenario, "overrides": list(self.overrides), "seed": self.seed}
+        """What must match for a resume (the sample count may grow; the file may move)."""
+        return {"seed": self.seed, **{f"scenario.{k}": v for k, v in self.resolved.items()}}
+
+    @property
+    def digest(self) -> str:
+        return digest(self.identity())
 
     def to_json(self) -> str:
-        return json.dumps({**self.identity(), "samples": self.samples}, indent=2) + "\n"
+        return json.dumps({"scenario": self.scenario, "overrides": list(self.overrides), "seed": self.seed,
+                           "samples": self.samples, "digest": self.digest, "resolved": self.resolved},
+                          indent=2) + "\n"
 
 
 def check_random(scenario) -> None:
@@ -96,6 +116,7 @@ def sample_row(summary: dict, sample: int, seed: int) -> dict:
     return row
 
 
+@pinned
 def run_batch(model, seed: int, samples: Sequence[int]) -> list[dict]:
     """Run samples ``samples`` of study ``seed`` together on ``model``; their rows, in order.
 
@@ -129,6 +150,8 @@ class BatchTask:
     samples: tuple[int, ...]
     arch: str = "cpu"
     cpu_threads: int | None = None
+    #: the study's digest: a worker that loads a scenario file changed since refuses to run it
+    digest: str | None = None
 
 
 _built: dict = {}
@@ -149,67 +172,15 @@ def run_task(task: BatchTask) -> list[dict]:
         key = (task.scenario, task.overrides)
         if key not in _built:
             _built.clear()
-            _built[key] = build(load_scenario(task.scenario, task.overrides))
+            scenario = load_scenario(task.scenario, task.overrides)
+            if task.digest is not None:
+                resolved = Study(task.scenario, task.overrides, task.seed, 0,
+                                 scenario_identity(scenario, PER_SAMPLE_KEYS))
+                if resolved.digest != task.digest:
+                    raise StudyError(f"{task.scenario}: the scenario changed while the study ran; its rows "
+                                     f"would mix two models")
+            _built[key] = build(scenario)
         return run_batch(_built[key], task.seed, task.samples)
-
-
-def _ignore_interrupts() -> None:
-    """Pool workers leave Ctrl-C to the study's process, which stops them and keeps what finished."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _terminate(executor) -> None:
-    """Stop a process pool now, its running batches with it (they are rerun on resume)."""
-    # Python 3.11's executor has no terminate_workers(); its process table is the way to them
-    processes = list((getattr(executor, "_processes", None) or {}).values())
-    executor.shutdown(wait=False, cancel_futures=True)
-    for process in processes:
-        if process.is_alive():
-            process.terminate()
-    for process in processes:
-        process.join(timeout=10)
-
-
-def _run_in_pool(tasks: list[BatchTask], workers: int, keep: Callable[[list[dict]], None]) -> None:
-    """Run ``tasks`` on ``workers`` local processes; a pool whose worker died is replaced and its
-    unfinished batches rerun."""
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
-
-    pending = list(tasks)
-    restarts = 0
-    context = multiprocessing.get_context("spawn")  # Taichi's runtime does not survive fork
-    while pending:
-        executor = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=context,
-                                       initializer=_ignore_interrupts)
-        broken = False
-        try:
-            futures = {executor.submit(run_task, task): task for task in pending}
-            waiting = set(futures)
-            while waiting:
-                done, waiting = wait(waiting, return_when=FIRST_COMPLETED)
-                for future in done:
-                    try:
-                        rows = future.result()
-                    except BrokenProcessPool:
-                        broken = True
-                        continue
-                    pending.remove(futures[future])
-                    restarts = 0
-                    keep(rows)
-        except BaseException:
-            _terminate(executor)
-            raise
-        executor.shutdown(wait=True)
-        if broken:
-            restarts += 1
-            if restarts > MAX_POOL_RESTARTS:
-                raise StudyError(f"worker processes died {restarts} times in a row without finishing a batch "
-                                 f"(samples {pending[0].samples[0]} …); is the machine out of memory?")
-            _log.warning("a worker process died; rerunning its unfinished samples in a new pool (%d batches left)",
-                         len(pending))
 
 
 def _run_on_dask(tasks: list[BatchTask], address: str, keep: Callable[[list[dict]], None]) -> None:
@@ -247,27 +218,42 @@ class StudyRun:
 
 
 def _resumed_rows(study: Study, out_dir: Path, header: tuple[str, ...]) -> dict[int, dict]:
+    """The rows of ``out_dir/samples.csv`` that belong to ``study`` and pass every check; a bad
+    row is dropped with a warning (its sample runs again); a different study is refused."""
     csv_path, plan_path = out_dir / "samples.csv", out_dir / "study.json"
     if not csv_path.exists():
         return {}
     if not plan_path.exists():
         raise StudyError(f"--resume: {csv_path} has no study.json beside it; use another --out")
-    old = json.loads(plan_path.read_text())
-    differ = [k for k, v in study.identity().items() if old.get(k) != v]
-    if differ:
-        raise StudyError(f"--resume: {csv_path} belongs to a different study ({', '.join(differ)} differ; see "
-                         f"{plan_path}); use another --out or drop --resume")
-    old_header, cells, dropped = read_rows(csv_path)
-    if cells and tuple(old_header) != header:
-        raise StudyError(f"--resume: {csv_path} has other columns than this study writes")
-    if dropped:
-        _log.warning("%s: %d incomplete line(s) dropped; those samples run again", csv_path, dropped)
+    try:
+        old = json.loads(plan_path.read_text(encoding="utf-8"))
+        old_identity = {"seed": old["seed"], **{f"scenario.{k}": v for k, v in old["resolved"].items()}}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        raise StudyError(f"--resume: {plan_path} is not a study.json this version of tikwrc wrote; use "
+                         f"another --out") from None
+    if old.get("digest") != study.digest:
+        raise StudyError(f"--resume: {csv_path} belongs to a different study ({differences(old_identity, study.identity())}); "
+                         f"use another --out or drop --resume")
+    back = read_checked_rows(csv_path, study.digest, header)
+    dropped = list(back.dropped)
+    by_sample: dict[int, list[list[str]]] = {}
+    for cells in back.rows:
+        if not cells[0].isdigit() or cells[1] != str(study.seed):
+            dropped.append(f"sample {cells[0]!r}, seed {cells[1]!r}: not a sample of study seed {study.seed}")
+            continue
+        by_sample.setdefault(int(cells[0]), []).append(cells)
     rows: dict[int, dict] = {}
-    for line in cells:
-        rows.setdefault(int(line[0]), dict(zip(header, line)))
+    for sample, copies in sorted(by_sample.items()):
+        if any(c != copies[0] for c in copies):
+            dropped.append(f"sample {sample}: {len(copies)} different rows")
+            continue
+        if len(copies) > 1:
+            _log.warning("%s: sample %d appears %d times; kept once", csv_path, sample, len(copies))
+        rows[sample] = dict(zip(header, copies[0]))
+    warn_dropped(csv_path, dropped, "sample")
     if rows and max(rows) >= study.samples:
-        raise StudyError(f"--resume: {csv_path} already holds sample {max(rows)}; --samples must be at least "
-                         f"{max(rows) + 1}")
+        raise StudyError(f"--resume: {csv_path} already holds sample {max(rows)} of this study; --samples must be "
+                         f"at least {max(rows) + 1}")
     return rows
 
 
@@ -285,31 +271,37 @@ def run_study(study: Study, model, out_dir: Path, workers: int = 1, batch: int =
         raise StudyError("--samples must be at least 1")
     if batch < 1:
         raise StudyError("--batch must be at least 1")
+    study = dataclasses.replace(study, resolved=scenario_identity(model.scenario, PER_SAMPLE_KEYS))
     out_dir = Path(out_dir)
+    with output_folder(out_dir):
+        return _run_study(study, model, out_dir, workers, batch, scheduler, resume, arch, progress)
+
+
+def _run_study(study: Study, model, out_dir: Path, workers: int, batch: int, scheduler: str | None,
+               resume: bool, arch: str, progress: Callable[[int, int], None] | None) -> StudyRun:
     csv_path, plan_path = out_dir / "samples.csv", out_dir / "study.json"
     header = columns(len(model.system.beam.span_lengths))
     if resume:
         rows = _resumed_rows(study, out_dir, header)
     else:
-        if csv_path.exists() and read_rows(csv_path)[1]:
+        if csv_path.exists() and csv_path.read_bytes().count(b"\n") > 1:
             raise StudyError(f"{csv_path} already holds samples; --resume continues that study, or choose "
                              f"another --out")
         rows = {}
-    out_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_text(plan_path, study.to_json())
-    write_table(csv_path, header, rows)  # only complete rows: appends start on a fresh line
+    write_table(csv_path, header, rows)  # only the checked rows: appends start on a fresh line
 
     todo = [k for k in range(study.samples) if k not in rows]
     # each local process gets its share of the cores (a batch's samples are its threads)
     threads = None if workers <= 1 or scheduler else max(1, (os.cpu_count() or 1) // workers)
-    tasks = [BatchTask(study.scenario, study.overrides, study.seed, tuple(todo[i:i + batch]), arch, threads)
-             for i in range(0, len(todo), batch)]
+    tasks = [BatchTask(study.scenario, study.overrides, study.seed, tuple(todo[i:i + batch]), arch, threads,
+                       study.digest) for i in range(0, len(todo), batch)]
     ran = 0
 
     def keep(batch_rows: list[dict]) -> None:
         nonlocal ran
         for row in batch_rows:
-            cells = dict(zip(header, row_cells(header, row)))
+            cells = dict(zip(header, with_check(study.digest, header, row_cells(header[:-1], row))))
             append_row(csv_path, header, cells)
             rows[int(row["sample"])] = cells
             ran += 1
@@ -330,9 +322,9 @@ def run_study(study: Study, model, out_dir: Path, workers: int = 1, batch: int =
             _built.clear()
             _built[(study.scenario, study.overrides)] = model
             for task in tasks:
-                keep(run_task(task))
+                keep(run_task(dataclasses.replace(task, digest=None)))
         else:
-            _run_in_pool(tasks, workers, keep)
+            run_in_pool(run_task, tasks, workers, lambda task, batch_rows: keep(batch_rows), what="batch")
     except KeyboardInterrupt:
         interrupted = True
     finally:

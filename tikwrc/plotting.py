@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .files import atomic_write
 from .results import Result, acceleration_cutoff, lowpass
 
 DPI = 100
@@ -54,16 +53,8 @@ def _envelope(t, values):
 
 
 def _save(fig, path: Path) -> Path:
-    """Save atomically: render to a temporary file in the same folder, then rename."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=DPI)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    """Save atomically (see :mod:`tikwrc.files`)."""
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=DPI, format="png"))
 
 
 def plot_history(result: Result, out_dir: Path) -> list[Path]:

@@ -10,17 +10,17 @@ from __future__ import annotations
 
 import io
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
+from .files import atomic_write_text
 from .model import Model
 from .recording import History
 from .statics import quasi_static_extremes
+from .threads import pinned
 
 FILTER_ORDER = 4
 
@@ -92,6 +92,7 @@ def static_extremes(model: Model, times: np.ndarray) -> tuple[np.ndarray, np.nda
     return s_min, s_max
 
 
+@pinned
 def summarize(model: Model, history: History, wall_time: float, solver: str, arch: str | None,
               static: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
     """The ``summary.json`` dictionary (SI units; keys are a public format: add, never rename).
@@ -185,21 +186,6 @@ def history_table(history: History) -> tuple[list[str], np.ndarray]:
         names += [f"wheel{w}_displacement", f"wheel{w}_acceleration", f"wheel{w}_contact_force"]
         cols += [history.wheel_displacement[:, j], history.wheel_acceleration[:, j], history.wheel_force[:, j]]
     return names, np.column_stack(cols)
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder, then rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def write_history_csv(history: History, path: Path) -> None:

@@ -7,19 +7,22 @@ import logging
 import time
 from pathlib import Path
 
+from .errors import TikwrcError
 from .integrator import ProgressCallback
 from .model import Model
 from .results import Result, summarize, write_history_csv, write_summary
+from .threads import pinned
 
 _log = logging.getLogger(__name__)
 
 SOLVERS = ("cg", "direct")
 
 
-class SolverChoiceError(ValueError):
+class SolverChoiceError(TikwrcError, ValueError):
     """A linear solver that the run cannot use."""
 
 
+@pinned
 def run(model: Model, solver: str | None = None, arch: str = "cpu",
         progress: ProgressCallback | None = None) -> Result:
     """Run ``model`` with the Taichi PCG solver (``cg``) or the scipy reference (``direct``).
@@ -46,6 +49,19 @@ def run(model: Model, solver: str | None = None, arch: str = "cpu",
         history = simulate_direct(model.system, model.settings, model.probes, progress=progress)
     wall = time.perf_counter() - started
     return Result(model=model, history=history, summary=summarize(model, history, wall, solver, used_arch))
+
+
+#: bytes of one ``history.csv`` cell (``%.10g`` and its comma, at most)
+CSV_CELL_BYTES = 18
+#: the PNG plots and summary.json together, at most (bytes)
+PLOTS_BYTES = 2_000_000
+
+
+def expected_output_bytes(model: Model, plots: bool = True) -> int:
+    """An upper estimate of what :func:`write_outputs` writes for ``model`` (bytes)."""
+    probes = model.probes
+    columns = 1 + 2 * len(probes.x) + 3 * len(probes.wheels)
+    return (model.settings.steps + 2) * columns * CSV_CELL_BYTES + (PLOTS_BYTES if plots else 100_000)
 
 
 def write_outputs(result: Result, out_dir: Path, plots: bool = True) -> list[Path]:

@@ -15,6 +15,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from .errors import TikwrcError
+
 _log = logging.getLogger(__name__)
 _state: dict[str, str] = {}
 _exit_lock: list = []
@@ -22,7 +24,7 @@ _exit_lock: list = []
 ARCHES = ("cpu", "gpu", "cuda", "vulkan")
 
 
-class BackendError(RuntimeError):
+class BackendError(TikwrcError, RuntimeError):
     """The requested Taichi backend is not available or cannot do f64."""
 
 

@@ -16,8 +16,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .errors import TikwrcError
 
-class ScenarioError(ValueError):
+
+class ScenarioError(TikwrcError, ValueError):
     """A scenario that cannot run; the message names the file, the key and the problem."""
 
 

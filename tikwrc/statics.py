@@ -14,14 +14,14 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .beam import band_to_sparse
+from .errors import TikwrcError
 from .system import CoupledSystem
-
 
 #: axle positions per block of the quasi-static sums (bounds their temporary arrays)
 INFLUENCE_CHUNK = 50_000
 
 
-class StaticError(ValueError):
+class StaticError(TikwrcError, ValueError):
     """The vehicles cannot stand in static equilibrium (a vehicle without support)."""
 
 

@@ -10,18 +10,30 @@ sweep is, so a resume cannot mix two different sweeps.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
-import multiprocessing
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .results import atomic_write_text
-from .tables import numeric, read_rows, write_table
+from .batches import (
+    CHECK,
+    differences,
+    digest,
+    read_checked_rows,
+    run_in_pool,
+    scenario_identity,
+    warn_dropped,
+    with_check,
+)
+from .errors import TikwrcError
+from .files import atomic_write_text
+from .outdir import output_folder
+from .tables import numeric, read_rows, row_cells, write_table
 
 _log = logging.getLogger(__name__)
 
@@ -29,9 +41,11 @@ BASE_COLUMNS = ("speed", "speed_ratio", "daf", "midspan_displacement_min", "mids
                 "midspan_acceleration_max_abs", "static_midspan_displacement", "contact_force_min",
                 "contact_force_max", "separated", "first_separation_time", "steps", "cg_iterations_mean")
 SPAN_KEYS = ("daf", "midspan_displacement_min", "midspan_acceleration_max_abs")
+#: the scenario keys a sweep sets per row: not part of its identity
+PER_ROW_KEYS = ("speed", "solver.duration")
 
 
-class SweepError(ValueError):
+class SweepError(TikwrcError, ValueError):
     """A sweep that cannot start (bad grid, or a resume of a different sweep)."""
 
 
@@ -56,7 +70,8 @@ def speed_ratio(scenario, speed: float) -> float:
 
 
 def columns(n_spans: int) -> tuple[str, ...]:
-    return BASE_COLUMNS + tuple(f"span{s + 1}_{key}" for s in range(n_spans) for key in SPAN_KEYS)
+    """``sweep.csv``'s header: the base columns, each span's, and the row check."""
+    return BASE_COLUMNS + tuple(f"span{s + 1}_{key}" for s in range(n_spans) for key in SPAN_KEYS) + (CHECK,)
 
 
 def _sweep_overrides(overrides: tuple[str, ...], speed: float) -> list[str]:
@@ -65,10 +80,12 @@ def _sweep_overrides(overrides: tuple[str, ...], speed: float) -> list[str]:
     return kept + [f"speed={speed!r}"]
 
 
-def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch: str = "cpu") -> dict:
+def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch: str = "cpu",
+              scenario_digest: str | None = None) -> dict:
     """One sweep row: run the scenario at ``speed`` (m/s), without a fixed duration.
 
-    Raises KeyboardInterrupt if the run was interrupted (a partial crossing is not a row)."""
+    ``scenario_digest``: the sweep's resolved scenario; a file changed since is refused. Raises
+    KeyboardInterrupt if the run was interrupted (a partial crossing is not a row)."""
     import dataclasses
 
     from . import runtime
@@ -78,6 +95,8 @@ def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch
 
     runtime.init(arch)
     scenario = load_scenario(scenario_path, _sweep_overrides(overrides, speed))
+    if scenario_digest is not None and digest(scenario_identity(scenario, PER_ROW_KEYS)) != scenario_digest:
+        raise SweepError(f"{scenario_path}: the scenario changed while the sweep ran; its rows would mix two models")
     scenario = dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, duration=None))
     summary = run(build(scenario), arch=arch).summary
     if summary["interrupted"]:
@@ -91,90 +110,113 @@ def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch
     return row
 
 
-def write_rows(path: Path, header: tuple[str, ...], rows: dict[int, dict]) -> None:
-    """Rewrite ``sweep.csv`` atomically with the finished rows, in speed order."""
-    write_table(path, header, rows)
-
-
-def read_speeds(path: Path) -> tuple[list[str], list[tuple[float, list[str]]]]:
-    """Header, and speed and raw cells of each complete row of an existing ``sweep.csv``."""
-    header, rows, _ = read_rows(path)
-    return header, [(float(row[0]), row) for row in rows]
-
-
 @dataclass(frozen=True)
 class SweepPlan:
-    """What a sweep is: the scenario, its overrides and the speeds (m/s)."""
+    """What a sweep is: the scenario file, its overrides, the speeds (m/s) and the resolved
+    scenario (see :func:`tikwrc.batches.scenario_identity`) its rows depend on."""
 
     scenario: str
     overrides: tuple[str, ...]
     speeds: tuple[float, ...]
+    resolved: dict = field(default_factory=dict, compare=False)
+
+    def identity(self) -> dict:
+        return {"speeds": [float(v) for v in self.speeds], **{f"scenario.{k}": v for k, v in self.resolved.items()}}
+
+    @property
+    def digest(self) -> str:
+        return digest(self.identity())
 
     def to_json(self) -> str:
         return json.dumps({"scenario": self.scenario, "overrides": list(self.overrides),
-                           "speeds": [float(v) for v in self.speeds]}, indent=2) + "\n"
+                           "speeds": [float(v) for v in self.speeds], "digest": self.digest,
+                           "resolved": self.resolved}, indent=2) + "\n"
 
 
-def _run_task(task: tuple[int, str, tuple[str, ...], float, str]) -> tuple[int, dict]:
-    index, path, overrides, speed, arch = task
-    return index, run_speed(path, overrides, speed, arch)
+def _run_task(task: tuple[int, str, tuple[str, ...], float, str, str]) -> tuple[int, dict]:
+    index, path, overrides, speed, arch, scenario_digest = task
+    return index, run_speed(path, overrides, speed, arch, scenario_digest)
 
 
-def _ignore_interrupts() -> None:
-    """Pool workers leave Ctrl-C to the parent, which stops them and keeps the finished rows."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _resumed_rows(plan: SweepPlan, csv_path: Path, plan_path: Path, header: tuple[str, ...]) -> dict[int, dict]:
+    """The rows of an earlier run of ``plan`` that pass every check, by speed index; a bad row is
+    dropped with a warning (its speed runs again); a different sweep is refused."""
+    if not plan_path.exists():
+        raise SweepError(f"--resume: {csv_path} has no sweep.json beside it; use another --out")
+    try:
+        old = json.loads(plan_path.read_text(encoding="utf-8"))
+        old_identity = {"speeds": old["speeds"], **{f"scenario.{k}": v for k, v in old["resolved"].items()}}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        raise SweepError(f"--resume: {plan_path} is not a sweep.json this version of tikwrc wrote; use another "
+                         f"--out") from None
+    if old.get("digest") != plan.digest:
+        raise SweepError(f"--resume: {csv_path} was written by a different sweep "
+                         f"({differences(old_identity, plan.identity())}); use another --out or drop --resume")
+    back = read_checked_rows(csv_path, plan.digest, header)
+    dropped = list(back.dropped)
+    rows: dict[int, dict] = {}
+    for cells in back.rows:
+        speed = float(cells[0])
+        index = next((i for i, s in enumerate(plan.speeds) if math.isclose(s, speed, rel_tol=1e-12)), None)
+        if index is None:
+            dropped.append(f"speed {cells[0]} m/s: not a speed of this sweep")
+        elif index in rows and rows[index] != dict(zip(header, cells)):
+            dropped.append(f"speed {cells[0]} m/s: two different rows")
+            rows.pop(index)
+        else:
+            rows[index] = dict(zip(header, cells))
+    warn_dropped(csv_path, dropped, "speed")
+    return rows
 
 
 def run_sweep(plan: SweepPlan, out_dir: Path, n_spans: int, workers: int = 1, resume: bool = False,
-              arch: str = "cpu", progress: Callable[[int, int], None] | None = None) -> tuple[dict[int, dict], bool]:
+              arch: str = "cpu", progress: Callable[[int, int], None] | None = None,
+              scenario=None) -> tuple[dict[int, dict], bool]:
     """Run every speed of ``plan`` not yet in ``out_dir/sweep.csv``; returns (rows, interrupted).
 
-    Rows carried over by ``resume`` are kept as the text they were written with.
+    ``scenario`` (the plan's scenario loaded, default: loaded here) gives the sweep its
+    identity. Rows carried over by ``resume`` are kept as the text they were written with; a
+    finished sweep is not overwritten without ``resume``. The folder is locked for the sweep.
     """
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if scenario is None:
+        from .scenario import load_scenario
+
+        scenario = load_scenario(plan.scenario, plan.overrides)
+    plan = dataclasses.replace(plan, resolved=scenario_identity(scenario, PER_ROW_KEYS))
+    out_dir = Path(out_dir)
+    with output_folder(out_dir):
+        return _run_sweep(plan, out_dir, n_spans, workers, resume, arch, progress)
+
+
+def _run_sweep(plan: SweepPlan, out_dir: Path, n_spans: int, workers: int, resume: bool, arch: str,
+               progress: Callable[[int, int], None] | None) -> tuple[dict[int, dict], bool]:
     csv_path, plan_path = out_dir / "sweep.csv", out_dir / "sweep.json"
     header = columns(n_spans)
     rows: dict[int, dict] = {}
     if resume and csv_path.exists():
-        if not plan_path.exists() or json.loads(plan_path.read_text()) != json.loads(plan.to_json()):
-            raise SweepError(f"--resume: {csv_path} was written by a different sweep (see {plan_path}); "
-                             f"use another --out or drop --resume")
-        old_header, existing = read_speeds(csv_path)
-        if tuple(old_header) != header:
-            raise SweepError(f"--resume: {csv_path} has other columns than this sweep")
-        for speed, cells in existing:
-            for index, s in enumerate(plan.speeds):
-                if math.isclose(s, speed, rel_tol=1e-12):
-                    rows[index] = dict(zip(header, cells))
+        rows = _resumed_rows(plan, csv_path, plan_path, header)
+    elif csv_path.exists() and csv_path.read_bytes().count(b"\n") > 1:
+        raise SweepError(f"{csv_path} already holds a sweep; --resume continues it, or choose another --out")
     atomic_write_text(plan_path, plan.to_json())
+    write_table(csv_path, header, rows)
     todo = [i for i in range(len(plan.speeds)) if i not in rows]
     total = len(plan.speeds)
 
     def keep(index: int, row: dict) -> None:
-        rows[index] = row
-        write_rows(csv_path, header, rows)
+        rows[index] = dict(zip(header, with_check(plan.digest, header, row_cells(header[:-1], row))))
+        write_table(csv_path, header, rows)
         if progress is not None:
             progress(len(rows), total)
 
     if progress is not None:
         progress(len(rows), total)
-    tasks = [(i, plan.scenario, plan.overrides, plan.speeds[i], arch) for i in todo]
+    tasks = [(i, plan.scenario, plan.overrides, plan.speeds[i], arch, digest(plan.resolved)) for i in todo]
     try:
         if workers <= 1 or len(tasks) <= 1:
             for task in tasks:
                 keep(*_run_task(task))
         else:
-            context = multiprocessing.get_context("spawn")
-            pool = context.Pool(min(workers, len(tasks)), initializer=_ignore_interrupts)
-            try:
-                for index, row in pool.imap_unordered(_run_task, tasks):
-                    keep(index, row)
-                pool.close()
-            finally:
-                pool.terminate()
-                pool.join()
+            run_in_pool(_run_task, tasks, workers, lambda task, result: keep(*result), what="speed")
     except KeyboardInterrupt:
         return rows, True
     return rows, False

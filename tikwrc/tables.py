@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .results import atomic_write_text
+from .files import atomic_write_text
 
 
 def format_cell(value) -> str:

@@ -12,10 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import TikwrcError
 from .vehicle import CarParameters, Vehicle, car
 
 
-class TrainError(ValueError):
+class TrainError(TikwrcError, ValueError):
     """An unknown named vehicle or train, or an impossible consist."""
 
 

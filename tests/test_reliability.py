@@ -1,0 +1,312 @@
+"""Issue 11: nothing lost, nothing wrong without a word — study identity, locks, output folders,
+worker processes. Each test names the item of the issue it pins; each failed on the main before
+the fix."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from click.testing import CliRunner
+
+from tikwrc.cli import main
+from tikwrc.model import build
+from tikwrc.montecarlo import Study, StudyError, run_study
+from tikwrc.scenario import load_scenario
+
+from helpers import SCENARIOS
+
+CLI = [sys.executable, "-c", "from tikwrc.cli import main; main()"]
+SHORT = ("solver.duration=1.0",)
+
+
+def _copy_scenario(tmp_path, name="fra_sprung_mass"):
+    path = tmp_path / f"{name}.toml"
+    shutil.copy(SCENARIOS / f"{name}.toml", path)
+    return path
+
+
+def _study(path, samples, seed=7):
+    return Study(scenario=str(path), overrides=SHORT, seed=seed, samples=samples)
+
+
+def _model(path):
+    return build(load_scenario(path, SHORT))
+
+
+@pytest.fixture(scope="module")
+def study_of_four(tmp_path_factory):
+    """A study of four samples and the scenario file it ran (a copy that the tests may edit)."""
+    root = tmp_path_factory.mktemp("study4")
+    path = _copy_scenario(root)
+    out = root / "reference"
+    run_study(_study(path, 4), _model(path), out, batch=2)
+    return path, out
+
+
+def _copy_study(reference, target):
+    target.mkdir(parents=True, exist_ok=True)
+    for name in ("samples.csv", "study.json"):
+        shutil.copy(reference / name, target / name)
+
+
+# -- item 2: resume accepts only the same study, and only rows it can trust ------------------
+
+
+def test_resume_refuses_an_edited_scenario_naming_the_key(study_of_four, tmp_path):
+    path, reference = study_of_four
+    edited = tmp_path / "edited.toml"
+    edited.write_text(path.read_text().replace("speed = 27.78", "speed = 35.0"))
+    assert edited.read_text() != path.read_text()
+    _copy_study(reference, tmp_path / "out")
+    with pytest.raises(StudyError, match=r"different study \(scenario\.speed was 27\.78, is 35\.0\)"):
+        run_study(_study(edited, 6), _model(edited), tmp_path / "out", resume=True)
+
+
+def test_resume_refuses_a_changed_psd_table_behind_the_same_name(tmp_path):
+    """The identity holds what a file holds, not its name."""
+    table = tmp_path / "track.csv"
+    table.write_text("wavenumber_rad_per_m,psd_m2_per_rad_per_m\n0.01,1e-5\n0.1,1e-7\n1.0,1e-9\n10,1e-11\n")
+    text = (SCENARIOS / "fra_sprung_mass.toml").read_text()
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(text)
+    overrides = SHORT + ("irregularity.psd_file='track.csv'", "irregularity.psd=''")
+    from tikwrc.batches import scenario_identity
+
+    def identity():
+        loaded = load_scenario(scenario, SHORT + (f"irregularity.psd_file='{table}'",))
+        return scenario_identity(loaded)
+
+    with pytest.raises(Exception):  # psd and psd_file together are refused: drop psd from the file
+        load_scenario(scenario, overrides)
+    scenario.write_text("\n".join(line for line in text.splitlines() if not line.startswith("psd =")) + "\n")
+    before = identity()
+    table.write_text(table.read_text().replace("1e-7", "2e-7"))
+    after = identity()
+    assert before["irregularity.psd_file"].startswith("sha256:")
+    assert before["irregularity.psd_file"] != after["irregularity.psd_file"]
+
+
+BAD_ROWS = {
+    "seed of another study": lambda cells: cells.__setitem__(1, "2026"),
+    "negative sample index": lambda cells: cells.__setitem__(0, "-3"),
+    "an edited value": lambda cells: cells.__setitem__(3, repr(float(cells[3]) * 1.01)),
+    "a word for a number": lambda cells: cells.__setitem__(3, "abc"),
+}
+
+
+@pytest.mark.parametrize("bad", list(BAD_ROWS), ids=list(BAD_ROWS))
+def test_a_bad_row_is_dropped_with_a_warning_and_rerun(study_of_four, tmp_path, caplog, bad):
+    path, reference = study_of_four
+    out = tmp_path / "out"
+    _copy_study(reference, out)
+    lines = (out / "samples.csv").read_text().splitlines()
+    cells = lines[2].split(",")
+    BAD_ROWS[bad](cells)
+    lines[2] = ",".join(cells)
+    (out / "samples.csv").write_text("\n".join(lines) + "\n")
+    with caplog.at_level("WARNING"):
+        outcome = run_study(_study(path, 4), _model(path), out, resume=True)
+    assert outcome.ran == 1 and len(outcome.rows) == 4
+    assert "line 3" in caplog.text and "runs again" in caplog.text
+    assert (out / "samples.csv").read_text() == (reference / "samples.csv").read_text()
+
+
+def test_duplicated_rows_and_non_utf8_lines_are_handled(study_of_four, tmp_path, caplog):
+    path, reference = study_of_four
+    out = tmp_path / "out"
+    _copy_study(reference, out)
+    data = (out / "samples.csv").read_bytes().splitlines(keepends=True)
+    # sample 0 twice (identical: kept once), sample 1's line not UTF-8 (dropped, rerun)
+    broken = data[:2] + [data[1], b"\xff\xfe" + data[2][2:]] + data[3:]
+    (out / "samples.csv").write_bytes(b"".join(broken))
+    with caplog.at_level("WARNING"):
+        outcome = run_study(_study(path, 4), _model(path), out, resume=True)
+    assert outcome.ran == 1
+    assert "not UTF-8" in caplog.text and "appears 2 times" in caplog.text
+    assert (out / "samples.csv").read_text() == (reference / "samples.csv").read_text()
+
+
+def test_a_sweep_resume_refuses_an_edited_scenario(tmp_path):
+    path = _copy_scenario(tmp_path, "two_mass")
+    args = ["sweep", str(path), "--speed", "30:40:10", "--workers", "1", "--out", str(tmp_path / "out")]
+    first = CliRunner().invoke(main, args)
+    assert first.exit_code == 0, first.output
+    path.write_text(path.read_text().replace("elements_per_span = 40", "elements_per_span = 20"))
+    again = CliRunner().invoke(main, args + ["--resume"])
+    assert again.exit_code == 2
+    assert "different sweep (scenario.bridge.elements_per_span was 40, is 20)" in again.output
+    # and a finished sweep is not overwritten without --resume (item 13)
+    path.write_text(path.read_text().replace("elements_per_span = 20", "elements_per_span = 40"))
+    over = CliRunner().invoke(main, args)
+    assert over.exit_code == 2 and "already holds a sweep" in over.output
+
+
+# -- item 3: one process per output folder ----------------------------------------------------
+
+HOLD = ("import sys, time\nfrom pathlib import Path\nfrom tikwrc.outdir import output_folder\n"
+        "with output_folder(Path(sys.argv[1])):\n    print('held', flush=True)\n    time.sleep(120)\n")
+
+
+def test_a_second_process_on_one_folder_is_refused_and_a_dead_holder_is_taken_over(tmp_path):
+    out = tmp_path / "out"
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        result = CliRunner().invoke(main, ["run", "sprung_mass", "--no-plots", "--out", str(out)])
+        assert result.exit_code == 2
+        assert f"in use by tikwrc process {holder.pid}" in result.output
+        assert not (out / "summary.json").exists()  # refused before any work
+    finally:
+        holder.kill()
+        holder.wait()
+    result = CliRunner().invoke(main, ["run", "sprung_mass", "--no-plots", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+
+
+# -- item 5: worker processes ------------------------------------------------------------------
+
+
+def _children(pid):
+    found = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as handle:
+                parent = int(handle.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{entry}/cmdline", "rb") as handle:
+                cmdline = handle.read()
+        except OSError:
+            continue
+        if parent == pid and b"spawn_main" in cmdline:
+            found.append(int(entry))
+    return found
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as handle:
+            return handle.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _wait(condition, timeout):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+SWEEP = ["sweep", str(SCENARIOS / "two_mass.toml"), "--speed", "20:65:5"]
+
+
+def test_a_sweep_recovers_from_a_dead_worker(tmp_path):
+    serial = CliRunner().invoke(main, SWEEP + ["--workers", "1", "--out", str(tmp_path / "serial")])
+    assert serial.exit_code == 0, serial.output
+    proc = subprocess.Popen(CLI + SWEEP + ["--workers", "2", "--out", str(tmp_path / "pool")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert _wait(lambda: len(_children(proc.pid)) == 2 or proc.poll() is not None, 120)
+    os.kill(_children(proc.pid)[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err.decode()[-2000:]
+    assert "worker process died" in err.decode()
+    assert (tmp_path / "pool" / "sweep.csv").read_text() == (tmp_path / "serial" / "sweep.csv").read_text()
+
+
+def test_pool_workers_die_with_their_parent(tmp_path):
+    args = ["montecarlo", str(SCENARIOS / "fra_sprung_mass.toml"), "--samples", "200", "--workers", "2",
+            "--batch", "1", "--no-plots", "--out", str(tmp_path), *(f"--set={o}" for o in SHORT)]
+    proc = subprocess.Popen(CLI + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    assert _wait(lambda: len(_children(proc.pid)) == 2, 120), "the pool did not start"
+    workers = _children(proc.pid)
+    proc.kill()
+    proc.wait()
+    assert _wait(lambda: not any(_alive(w) for w in workers), 10), "pool workers outlived their parent"
+
+
+# -- item 7: output folders checked before the work; SIGTERM; umask ----------------------------
+
+
+@pytest.mark.parametrize("where, words", [
+    ("file", "exists and is not a folder"),
+    ("under_file", "cannot create the folder: a part of its path is a file"),
+    ("device", "exists and is not a folder"),
+])
+def test_an_unusable_out_is_one_line_before_any_work(tmp_path, where, words):
+    (tmp_path / "file").write_text("x")
+    out = {"file": tmp_path / "file", "under_file": tmp_path / "file" / "out", "device": "/dev/null"}[where]
+    started = time.perf_counter()
+    result = CliRunner().invoke(main, ["run", "freight_viaduct", "--out", str(out)])
+    assert result.exit_code == 2
+    assert result.output.startswith(f"error: --out {out}: {words}") and result.output.count("\n") == 1
+    assert time.perf_counter() - started < 30  # the 25 s main job was not run first
+
+
+def test_an_unwritable_or_full_out_is_refused_before_any_work(tmp_path, monkeypatch):
+    import tikwrc.outdir
+
+    class Usage:
+        free = 10_000
+
+    monkeypatch.setattr(tikwrc.outdir.shutil, "disk_usage", lambda path: Usage)
+    result = CliRunner().invoke(main, ["run", "freight_viaduct", "--out", str(tmp_path / "full")])
+    assert result.exit_code == 2 and "the outputs need about" in result.output and "10.0 KB free" in result.output
+    monkeypatch.undo()
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(tikwrc.outdir.tempfile, "mkstemp", refuse)
+    result = CliRunner().invoke(main, ["run", "sprung_mass", "--out", str(tmp_path / "ro")])
+    assert result.exit_code == 2 and "not writable (Permission denied)" in result.output
+
+
+def test_sigterm_stops_a_run_and_keeps_what_it_finished(tmp_path):
+    proc = subprocess.Popen(CLI + ["run", "freight_viaduct", "--no-plots", "--out", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(12.0)  # past the build, into the steps (the run takes ~25 s)
+    assert proc.poll() is None, "the run finished before it could be stopped"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err.decode()[-2000:]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["interrupted"] is True and 0 < summary["steps"] < 62328
+
+
+def test_outputs_honour_the_umask(tmp_path):
+    old = os.umask(0o022)
+    try:
+        result = CliRunner().invoke(main, ["run", "sprung_mass", "--out", str(tmp_path)])
+    finally:
+        os.umask(old)
+    assert result.exit_code == 0, result.output
+    for name in ("summary.json", "history.csv", "midspan.png"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o644, name
+
+
+# -- item 6: results do not depend on the BLAS thread count ------------------------------------
+
+
+def test_results_do_not_depend_on_the_blas_thread_count():
+    """A 300-element damped beam (602 DOFs: dense eigen-solve and statics) differed by 1.2e-8
+    between 1 and 2 BLAS threads before the pinning; now it is the same to the bit."""
+    from threadpoolctl import threadpool_limits
+
+    from tikwrc.runner import run
+
+    summaries = []
+    for threads in (1, 2):
+        with threadpool_limits(limits=threads, user_api="blas"):
+            model = build(load_scenario(SCENARIOS / "two_mass.toml",
+                                        ["bridge.elements_per_span=300", "bridge.damping_ratio=0.02"]))
+            summaries.append(run(model).summary)
+    one, two = ({k: v for k, v in s.items() if k != "wall_time"} for s in summaries)
+    assert json.dumps(one) == json.dumps(two)
