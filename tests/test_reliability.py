@@ -310,3 +310,56 @@ def test_results_do_not_depend_on_the_blas_thread_count():
             summaries.append(run(model).summary)
     one, two = ({k: v for k, v in s.items() if k != "wall_time"} for s in summaries)
     assert json.dumps(one) == json.dumps(two)
+
+
+# -- item 11: a diverging run is stopped and said to be one -------------------------------------
+
+
+def test_a_diverging_run_stops_and_says_so():
+    """Central differences just above their stability limit grow exponentially; the run stops
+    at the model's bound instead of reporting a −459 km deflection as a result."""
+    import dataclasses
+
+    import numpy as np
+
+    from tikwrc.guards import response_bound
+    from tikwrc.integrator import simulate
+    from tikwrc.results import summarize
+
+    model = build(load_scenario(SCENARIOS / "sprung_mass.toml", ["solver.scheme=central_difference",
+                                                                 "solver.dt=1e-7"]))
+    limit = model.stability.dt
+    bound = response_bound(model.system, [model.system.profile], 0.2)
+    # the bound: 1 m + 100 × (span under the train's weight WL³/48EI + static compression)
+    weight = 5750.0 * 9.81
+    expected = 1.0 + 100.0 * (weight * 25.0 ** 3 / (48 * 2.87e9 * 2.9) + weight / 1.595e6)
+    assert bound.displacement == pytest.approx(expected, rel=1e-9)
+    for factor in (0.99, 1.05):
+        settings = dataclasses.replace(model.settings, dt=factor * limit, steps=int(0.2 / (factor * limit)))
+        history = simulate(model.system, settings, model.probes)[0]
+        if factor < 1.0:
+            assert history.diverged is None and history.steps == settings.steps
+            continue
+        assert history.diverged is not None and history.steps < settings.steps
+        assert "beyond" in history.diverged or "not finite" in history.diverged
+        summary = summarize(dataclasses.replace(model, settings=settings), history, 0.0, "cg", "cpu")
+        assert summary["diverged"] is True and summary["divergence"] == history.diverged
+        # it ends at the first step beyond the bound (before the guard it went on to NaN)
+        fields = ("displacement", "wheel_displacement", "force_min", "force_max")
+        rows = {name: getattr(history, name) for name in fields}
+        assert bound.violation({k: v[:-1] for k, v in rows.items()}, history.t[:-1]) is None
+        assert bound.violation({k: v[-1:] for k, v in rows.items()}, history.t[-1:])[1] == history.diverged
+
+
+def test_a_diverged_run_is_one_line_from_the_cli(tmp_path, monkeypatch):
+    """The CLI's side: outputs written with "diverged": true, one error line, exit 2 (the bound
+    made tiny here so that an ordinary run trips it)."""
+    import tikwrc.guards
+
+    monkeypatch.setattr(tikwrc.guards, "FLOOR", 0.0)
+    monkeypatch.setattr(tikwrc.guards, "FACTOR", 0.01)
+    result = CliRunner().invoke(main, ["run", "sprung_mass", "--no-plots", "--out", str(tmp_path)])
+    assert result.exit_code == 2
+    assert "error:" in result.output and "the run diverged (" in result.output
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["diverged"] is True and summary["steps"] < 200

@@ -97,6 +97,6 @@ def test_a_crossing_interrupted_inside_its_run_is_not_a_row(monkeypatch):
     from tikwrc.sweep import run_speed
 
     monkeypatch.setattr(tikwrc.runner, "run", lambda model, arch="cpu": types.SimpleNamespace(
-        summary={"interrupted": True}))
+        summary={"interrupted": True, "diverged": False}))
     with pytest.raises(KeyboardInterrupt):
         run_speed(str(SCENARIOS / "two_mass.toml"), (), 30.0)

@@ -149,6 +149,9 @@ def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: s
         if s[name]:
             click.echo(f"  warning: {s[name]} steps with {name.replace('_', ' ')}", err=True)
     click.echo(f"  wrote {', '.join(str(p) for p in written)}")
+    if s["diverged"]:
+        _fail(f"{path}: the run diverged ({s['divergence']}); the outputs hold the steps up to there, marked "
+              f'"diverged": true; a smaller solver.dt or an implicit scheme may cure it')
     if s["interrupted"]:
         click.echo("interrupted: the outputs hold the steps finished before Ctrl-C", err=True)
         sys.exit(130)

@@ -17,6 +17,7 @@ import scipy.sparse.linalg as spla
 from .integrator import ProgressCallback, SolverSettings
 from .recording import History, Probes, Recorder, stack_history
 from .statics import initial_state
+from .guards import response_bound
 from .system import CoupledSystem
 from .threads import pinned
 
@@ -62,6 +63,8 @@ def simulate_direct(system: CoupledSystem, settings: SolverSettings, probes: Pro
             rows[name].append(row[name])
 
     keep(recorder.row(0.0, u, a, status), 0, False)
+    bound = response_bound(system, [system.profile], settings.steps * settings.dt)
+    diverged = None
     first_separation = None
     interrupted = False
     done = 0
@@ -95,6 +98,11 @@ def simulate_direct(system: CoupledSystem, settings: SolverSettings, probes: Pro
             if first_separation is None and np.any(previous & ~status & wheel):
                 first_separation = t
             keep(recorder.row(t, u, a, status), passes, unsettled)
+            found = bound.violation({name: rows[name][-1:] for name in names}, np.array([t]))
+            if found:
+                diverged, done = found[1], step
+                _log.warning("diverged after %d of %d steps: %s", done, settings.steps, diverged)
+                break
             if step_callback is not None:
                 step_callback(step, u)
             done = step
@@ -107,4 +115,5 @@ def simulate_direct(system: CoupledSystem, settings: SolverSettings, probes: Pro
     if progress is not None:
         progress(done, settings.steps)
     t = np.arange(done + 1) * settings.dt
-    return stack_history(t, probes, {k: np.asarray(v) for k, v in rows.items()}, first_separation, interrupted)
+    return stack_history(t, probes, {k: np.asarray(v) for k, v in rows.items()}, first_separation, interrupted,
+                         diverged=diverged)

@@ -18,6 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import layout as L
+from .guards import response_bound
 from .irregularity import GridProfile, Profile, SineProfile
 from .modal import ModalBridge
 from .recording import History, Probes, Recorder, stack_history
@@ -317,9 +318,11 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     args = [device[name] for name in ARRAY_NAMES]
 
     parts = [[_initial_row(s, probes, st)] for s, st in zip(systems, states)]
+    bound = response_bound(system, profiles, total * settings.dt)
     done = 0
     chunk = min(total, 50)
     interrupted = False
+    diverged: list[str | None] = [None] * len(profiles)
     timings = []
     try:
         while done < total:
@@ -329,8 +332,20 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
             rows = device["hist"].to_numpy()[:, :chunk]
             elapsed = time.perf_counter() - started
             timings.append((chunk, elapsed))
+            times = (done + 1 + np.arange(chunk)) * settings.dt
+            found = []
             for i in range(len(profiles)):
                 parts[i].append(_unpack_chunk(rows[i], len(probes.x), len(probes.wheels)))
+                found.append(bound.violation(parts[i][-1], times))
+            if any(found):
+                # the run ends at the first step beyond the bound (every sample of the batch)
+                cut = min(f[0] for f in found if f) + 1
+                for i in range(len(profiles)):
+                    parts[i][-1] = {k: v[:cut] for k, v in parts[i][-1].items()}
+                    diverged[i] = found[i][1] if found[i] else None
+                done += cut
+                _log.warning("diverged after %d of %d steps: %s", done, total, next(d for d in diverged if d))
+                break
             done += chunk
             if progress is not None:
                 progress(done, total)
@@ -345,5 +360,6 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     for i in range(len(profiles)):
         merged = {k: np.concatenate([p[k] for p in parts[i]]) for k in parts[i][0]}
         sep = float(first_sep[i]) if first_sep[i] >= 0.0 else None
-        histories.append(stack_history(t, probes, merged, sep, interrupted, chunks=tuple(timings)))
+        histories.append(stack_history(t, probes, merged, sep, interrupted, chunks=tuple(timings),
+                                       diverged=diverged[i]))
     return histories

@@ -37,7 +37,7 @@ from .batches import (
     warn_dropped,
     with_check,
 )
-from .errors import TikwrcError
+from .errors import DivergedError, TikwrcError
 from .files import atomic_write_text
 from .outdir import output_folder
 from .statistics import CONFIDENCE, PERCENTILES, RESAMPLES, describe, proportion
@@ -129,6 +129,9 @@ def run_batch(model, seed: int, samples: Sequence[int]) -> list[dict]:
 
     profiles = [sample_profile(model, k, seed) for k in samples]
     histories = simulate(model.system, model.settings, model.probes, profiles=profiles, parallel_samples=True)
+    for k, history in zip(samples, histories):
+        if history.diverged:
+            raise DivergedError(f"sample {k} of study seed {seed}: the run diverged ({history.diverged})")
     if histories[0].interrupted:
         raise KeyboardInterrupt
     static = static_extremes(model, histories[0].t)

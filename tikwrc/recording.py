@@ -70,6 +70,8 @@ class History:
     interrupted: bool = False
     #: (steps, seconds) of each kernel launch of the time loop (empty for the direct solver)
     chunks: tuple[tuple[int, float], ...] = ()
+    #: why the run was stopped as diverged (see :mod:`tikwrc.guards`), None if it was not
+    diverged: str | None = None
 
     @property
     def steps(self) -> int:
@@ -112,7 +114,9 @@ class Recorder:
 
 
 def stack_history(t: np.ndarray, probes: Probes, rows: dict[str, np.ndarray], first_separation: float | None,
-                  interrupted: bool = False, chunks: tuple[tuple[int, float], ...] = ()) -> History:
+                  interrupted: bool = False, chunks: tuple[tuple[int, float], ...] = (),
+                  diverged: str | None = None) -> History:
     """A :class:`History` from per-field arrays whose first axis is time."""
     return History(t=np.asarray(t, dtype=float), probes=probes, first_separation_time=first_separation,
-                   interrupted=interrupted, chunks=tuple(chunks), **{k: np.asarray(v) for k, v in rows.items()})
+                   interrupted=interrupted, chunks=tuple(chunks), diverged=diverged,
+                   **{k: np.asarray(v) for k, v in rows.items()})

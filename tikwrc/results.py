@@ -138,6 +138,8 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
         duration=float(history.t[-1]),
         speed=system.speed,
         interrupted=bool(history.interrupted),
+        diverged=history.diverged is not None,
+        divergence=history.diverged,
         midspan_displacement_min=first["midspan_displacement_min"],
         midspan_displacement_max=first["midspan_displacement_max"],
         midspan_acceleration_max_abs=first["midspan_acceleration_max_abs"],

@@ -30,7 +30,7 @@ from .batches import (
     warn_dropped,
     with_check,
 )
-from .errors import TikwrcError
+from .errors import DivergedError, TikwrcError
 from .files import atomic_write_text
 from .outdir import output_folder
 from .tables import numeric, read_rows, row_cells, write_table
@@ -99,6 +99,8 @@ def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch
         raise SweepError(f"{scenario_path}: the scenario changed while the sweep ran; its rows would mix two models")
     scenario = dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, duration=None))
     summary = run(build(scenario), arch=arch).summary
+    if summary["diverged"]:
+        raise DivergedError(f"{scenario_path}: at speed {speed:g} m/s the run diverged ({summary['divergence']})")
     if summary["interrupted"]:
         raise KeyboardInterrupt
     row = {key: summary[key] for key in BASE_COLUMNS if key in summary}
