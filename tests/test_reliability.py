@@ -320,7 +320,6 @@ def test_a_diverging_run_stops_and_says_so():
     at the model's bound instead of reporting a −459 km deflection as a result."""
     import dataclasses
 
-    import numpy as np
 
     from tikwrc.guards import response_bound
     from tikwrc.integrator import simulate
@@ -363,3 +362,102 @@ def test_a_diverged_run_is_one_line_from_the_cli(tmp_path, monkeypatch):
     assert "error:" in result.output and "the run diverged (" in result.output
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["diverged"] is True and summary["steps"] < 200
+
+
+# -- item 8: a run's size is known and checked before it starts -------------------------------
+
+
+def test_a_run_too_large_for_the_machine_is_refused_by_validate():
+    result = CliRunner().invoke(main, ["validate", "sprung_mass", "--set", "solver.dt=1e-7", "--set",
+                                       "solver.duration=100"])
+    assert result.exit_code == 2 and result.output.count("\n") == 1
+    assert "solver.dt: the run needs 1,000,000,000 steps, 83 DOFs, about" in result.output
+    assert "GB available; raise solver.dt" in result.output
+    ok = CliRunner().invoke(main, ["validate", "freight_viaduct"])
+    assert "size: 62,328 steps, 3,920 DOFs, about" in ok.output
+
+
+def test_the_size_estimate_bounds_what_a_run_holds():
+    """The estimate against the arrays of a real run: the histories it returns and the kernels'
+    arrays as built (the estimate counts each history row twice, as the run holds it)."""
+    from tikwrc.integrator import build_arrays
+    from tikwrc.runner import run
+    from tikwrc.statics import initial_state
+
+    model = build(load_scenario(SCENARIOS / "two_mass.toml", []))
+    history = run(model).history
+    held = sum(getattr(history, f).nbytes for f in ("displacement", "acceleration", "wheel_displacement",
+                                                   "wheel_acceleration", "wheel_force", "force_min", "force_max",
+                                                   "separated", "cg_iterations", "contact_passes", "unsettled",
+                                                   "cg_unconverged", "unloading"))
+    assert held <= model.size.history_bytes <= 4 * held
+    arrays = build_arrays(model.system, model.settings, model.probes, [model.system.profile],
+                          [initial_state(model.system)], chunk=min(model.settings.steps, 20000))
+    total = sum(a.nbytes for a in arrays.values())
+    assert 0.5 * total <= model.size.array_bytes <= 2 * total
+
+
+@pytest.mark.parametrize("override, words", [
+    ("train.wagons=4611686018427387904", "train.wagons: expected an integer <= 1,000"),
+    ("irregularity.terms=4611686018427387904", "irregularity.terms: expected an integer <= 1,000,000"),
+])
+def test_sizes_that_would_exhaust_memory_are_refused(override, words):
+    name = "freight_viaduct" if override.startswith("train") else "fra_sprung_mass"
+    result = CliRunner().invoke(main, ["validate", name, "--set", override])
+    assert result.exit_code == 2 and words in result.output
+
+
+def test_output_every_thins_the_history_file(tmp_path):
+    import numpy as np
+
+    full = CliRunner().invoke(main, ["run", "sprung_mass", "--no-plots", "--out", str(tmp_path / "full")])
+    thin = CliRunner().invoke(main, ["run", "sprung_mass", "--no-plots", "--set", "output.every=7",
+                                     "--out", str(tmp_path / "thin")])
+    assert full.exit_code == 0 and thin.exit_code == 0, thin.output
+    every = np.loadtxt(tmp_path / "full" / "history.csv", delimiter=",", skiprows=1)
+    kept = np.loadtxt(tmp_path / "thin" / "history.csv", delimiter=",", skiprows=1)
+    rows = list(range(0, 201, 7)) + [200]
+    np.testing.assert_array_equal(kept, every[rows])
+    summaries = [json.loads((tmp_path / d / "summary.json").read_text()) for d in ("full", "thin")]
+    for key in ("midspan_displacement_min", "midspan_acceleration_max_abs", "contact_force_max", "daf"):
+        assert summaries[0][key] == summaries[1][key]  # the summary sees every step
+
+
+# -- item 10: extreme values are one line, not a traceback ------------------------------------
+
+
+@pytest.mark.parametrize("args, words", [
+    (["validate", "sprung_mass", "--set", "bridge.spans=[1e300, 1e300]"], "bridge.spans[0]: 1e+300 m is outside"),
+    (["validate", "sprung_mass", "--set", "bridge.mass_per_length=1e-300"], "bridge.mass_per_length: 1e-300 kg/m"),
+    (["validate", "fra_sprung_mass", "--set", "irregularity.wavelength_min=1e-300"], "irregularity.wavelength_min:"),
+    (["validate", "sprung_mass", "--set", "bridge.E=123456789012345678901234567890123456789"
+      "0123456789012345678901234567890123456789012345678901234567890123456789012345678901234567890"
+      "1234567890123456789012345678901234567890123456789012345678901234567890123456789012345678901"
+      "23456789012345678901234567890123456789012345678901234567890123456789"], "bridge.E"),
+    (["irregularity", "--psd", "fra-5", "--length", "1", "--dx", "5"], "--length 1 m holds fewer than two steps"),
+    (["montecarlo", "fra_sprung_mass", "--samples", "2", "--scheduler", "garbage"], "--scheduler garbage: cannot"),
+    (["run", "sprung_mass", "--out", "/dev/null"], "--out /dev/null: exists and is not a folder"),
+])
+def test_extreme_inputs_are_one_line(args, words, tmp_path):
+    result = CliRunner().invoke(main, args + (["--out", str(tmp_path)] if args[0] in ("irregularity", "montecarlo")
+                                              else []))
+    assert result.exception is None or isinstance(result.exception, SystemExit), repr(result.exception)
+    assert result.exit_code == 2 and result.output.count("\n") == 1 and words in result.output, result.output
+
+
+def test_a_lost_dask_scheduler_is_one_line_and_keeps_the_finished_samples(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    from distributed.comm.core import CommClosedError
+
+    path = SCENARIOS / "fra_sprung_mass.toml"
+
+    def lost(futures):
+        yield futures[0]
+        raise CommClosedError("in <TCP (closed)>: Stream is closed")
+
+    monkeypatch.setattr(distributed, "as_completed", lost)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with pytest.raises(StudyError, match="lost the Dask scheduler .*CommClosedError.*--resume completes"):
+            run_study(_study(path, 4), _model(path), tmp_path, batch=2, scheduler=cluster.scheduler_address)
+    header, *rows = (tmp_path / "samples.csv").read_text().splitlines()
+    assert len(rows) == 2  # the first batch, finished before the loss, is kept

@@ -178,6 +178,7 @@ def validate(scenario: str, overrides: tuple[str, ...]) -> None:
                f"scheme {model.settings.scheme}, {model.scenario.bridge.mass} mass")
     if model.stability is not None:
         click.echo(f"  stability limit: {model.stability.describe()}")
+    click.echo(f"  size: {model.size.describe()}")
 
 
 def _band(text: str) -> tuple[float, float]:
@@ -251,6 +252,8 @@ def irregularity(psd_name, psd_file, scenario, overrides, length, dx, seed, samp
         if scenario is not None:
             draw = _scenario_draw(scenario, overrides, dx)
         else:
+            if length < 2.0 * dx:
+                raise click.BadParameter(f"--length {length:g} m holds fewer than two steps of --dx {dx:g} m")
             band = _band(wavelengths)
             psd = psd_model(psd_name) if psd_name else psd_from_csv(psd_file)
             draw = draw_psd_profile(psd, length, dx, band[0], band[1], terms, seed, sample, scale)

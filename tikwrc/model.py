@@ -30,6 +30,7 @@ from .irregularity import (
 )
 from .modal import ModalBridge, ModalError, modal_bridge
 from .recording import Probes, default_probes
+from .runsize import MAX_STEPS, RunSize, available_memory, estimate, format_bytes
 from .scenario import EXPLICIT_SCHEMES, Scenario, VehicleSpec
 from .stability import StabilityLimit
 from .system import CoupledSystem, couple
@@ -61,6 +62,8 @@ class Model:
     frequencies: np.ndarray
     #: an explicit scheme's stability limit for this model (None for the implicit schemes)
     stability: StabilityLimit | None = None
+    #: steps, DOFs and memory of a run (see :mod:`tikwrc.runsize`)
+    size: RunSize | None = None
 
     @property
     def duration(self) -> float:
@@ -235,6 +238,7 @@ def build(scenario: Scenario) -> Model:
     if solver.dt > duration:
         raise scenario.error("solver.dt", f"the step ({solver.dt:g} s) is longer than the run ({duration:g} s)")
     steps = max(1, math.ceil(duration / solver.dt - 1e-9))
+    size = check_size(scenario, system, steps)
     _check_track(scenario, system, steps * solver.dt, keys)
     profile = build_profile(scenario, track_extent(scenario, beam), travel_extent(system, steps * solver.dt))
     system = dataclasses.replace(system, profile=profile)
@@ -253,7 +257,25 @@ def build(scenario: Scenario) -> Model:
     probes = default_probes(system, scenario.output.probes, scenario.output.wheels)
     limit = _check_explicit(scenario, system, settings, keys) if solver.scheme in EXPLICIT_SCHEMES else None
     return Model(scenario=scenario, system=system, settings=settings, probes=probes, frequencies=freqs,
-                 stability=limit)
+                 stability=limit, size=size)
+
+
+def check_size(scenario: Scenario, system: CoupledSystem, steps: int, batch: int = 1) -> RunSize:
+    """The run's size; refuse a run whose steps the kernels cannot count or whose arrays and
+    histories would not fit in this machine's available memory, naming the keys to change."""
+    if steps > MAX_STEPS:
+        raise scenario.error("solver.dt", f"{steps:.4g} steps of {scenario.solver.dt:g} s ({steps * scenario.solver.dt:.4g} s "
+                                          f"of run), more than the {MAX_STEPS:,} a run can take; raise solver.dt or "
+                                          f"shorten solver.duration (check speed: {scenario.speed:g} m/s)")
+    size = estimate(system.n_dof, system.n_beam, system.n_axles, len(system.beam.span_lengths) + len(scenario.output.probes),
+                    len(scenario.output.wheels), steps, batch=batch, modal=scenario.bridge.model == "modal")
+    available = available_memory()
+    if available is not None and size.total_bytes > available:
+        key = "solver.dt" if size.history_bytes >= size.array_bytes else "bridge.elements_per_span"
+        raise scenario.error(key, f"the run needs {size.describe()}, but this machine has "
+                                  f"{format_bytes(available)} available; raise solver.dt, shorten solver.duration, "
+                                  f"record fewer probes (output.probes, output.wheels) or use fewer elements")
+    return size
 
 
 def _check_explicit(scenario: Scenario, system: CoupledSystem, settings: SolverSettings,

@@ -15,6 +15,7 @@ stops), ``stats.json`` and, from the CLI, the plots.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import logging
@@ -195,17 +196,22 @@ def _run_on_dask(tasks: list[BatchTask], address: str, keep: Callable[[list[dict
         raise StudyError("--scheduler needs Dask distributed: pip install 'tikwrc[dask]'") from None
     try:
         client = Client(address, timeout="20s")
-    except (OSError, TimeoutError) as err:
+    except (OSError, TimeoutError, ValueError) as err:
         raise StudyError(f"--scheduler {address}: cannot reach the Dask scheduler ({err})") from None
     futures = []
     try:
         futures = [client.submit(run_task, task, pure=False) for task in tasks]
         for future in as_completed(futures):
             keep(future.result())
+    except (OSError, TimeoutError) as err:  # distributed's CommClosedError is an OSError
+        raise StudyError(f"--scheduler {address}: lost the Dask scheduler ({type(err).__name__}: {err}); the "
+                         f"finished samples are kept, --resume completes the study") from None
     finally:
         if futures:
-            client.cancel(futures)
-        client.close()
+            with contextlib.suppress(Exception):  # the scheduler may be gone
+                client.cancel(futures)
+        with contextlib.suppress(Exception):
+            client.close(timeout=5)
 
 
 @dataclass

@@ -190,9 +190,13 @@ def history_table(history: History) -> tuple[list[str], np.ndarray]:
     return names, np.column_stack(cols)
 
 
-def write_history_csv(history: History, path: Path) -> None:
-    """``history.csv``: a ``t`` column, then each probe's and each recorded wheel's columns."""
+def write_history_csv(history: History, path: Path, every: int = 1) -> None:
+    """``history.csv``: a ``t`` column, then each probe's and each recorded wheel's columns;
+    every ``every``-th step from t = 0, and the last step."""
     names, values = history_table(history)
+    if every > 1:
+        kept = np.unique(np.concatenate([np.arange(0, len(values), every), [len(values) - 1]]))
+        values = values[kept]
     buffer = io.StringIO()
     np.savetxt(buffer, values, fmt="%.10g", delimiter=",", header=",".join(names), comments="")
     atomic_write_text(path, buffer.getvalue())

@@ -61,7 +61,7 @@ def expected_output_bytes(model: Model, plots: bool = True) -> int:
     """An upper estimate of what :func:`write_outputs` writes for ``model`` (bytes)."""
     probes = model.probes
     columns = 1 + 2 * len(probes.x) + 3 * len(probes.wheels)
-    return (model.settings.steps + 2) * columns * CSV_CELL_BYTES + (PLOTS_BYTES if plots else 100_000)
+    return (model.settings.steps // model.scenario.output.every + 2) * columns * CSV_CELL_BYTES + (PLOTS_BYTES if plots else 100_000)
 
 
 def write_outputs(result: Result, out_dir: Path, plots: bool = True) -> list[Path]:
@@ -70,7 +70,7 @@ def write_outputs(result: Result, out_dir: Path, plots: bool = True) -> list[Pat
     out_dir.mkdir(parents=True, exist_ok=True)
     written = [out_dir / "summary.json", out_dir / "history.csv"]
     write_summary(result.summary, written[0])
-    write_history_csv(result.history, written[1])
+    write_history_csv(result.history, written[1], result.model.scenario.output.every)
     if plots:
         from .plotting import plot_history
 

@@ -129,10 +129,12 @@ class SolverSpec:
 
 @dataclass(frozen=True)
 class OutputSpec:
-    """``[output]``: extra probe points (m) besides every midspan, and the recorded wheels."""
+    """``[output]``: extra probe points (m) besides every midspan, the recorded wheels, and
+    ``every``: history.csv keeps every N-th step (and the last; the summary uses every step)."""
 
     probes: tuple[float, ...] = ()
     wheels: tuple[int, ...] = (0,)
+    every: int = 1
 
 
 @dataclass(frozen=True)
@@ -181,6 +183,11 @@ HHT_ALPHA_DEFAULT = -0.05
 LINEAR_SOLVERS = ("cg", "direct")
 PRECONDITIONERS = ("sgs", "jacobi")
 IRREGULARITY_KINDS = ("none", "sines", "psd", "file")
+#: the most cars of one kind in a train (a 1,000-wagon freight train is 15 km long)
+MAX_CARS = 1000
+LONG_TRAIN = " (a train of 1,000 wagons is some 15 km long)"
+#: the most spectral lines of a random profile
+MAX_TERMS = 1_000_000
 
 
 # --------------------------------------------------------------------------------------------
@@ -239,7 +246,8 @@ class _Table:
             return default
         return _number(value, self.path(name), check, low, high, self.error)
 
-    def integer(self, name: str, default: Any = _MISSING, low: int | None = None) -> Any:
+    def integer(self, name: str, default: Any = _MISSING, low: int | None = None, high: int | None = None,
+                why: str = "") -> Any:
         value = self.get(name, default)
         if value is _MISSING:
             return default
@@ -247,6 +255,8 @@ class _Table:
             raise self.error(self.path(name), f"expected an integer, got {_describe(value)}")
         if low is not None and value < low:
             raise self.error(self.path(name), f"expected an integer >= {low}, got {value}")
+        if high is not None and value > high:
+            raise self.error(self.path(name), f"expected an integer <= {high:,}{why}, got {value:,}")
         return value
 
     def boolean(self, name: str, default: Any = _MISSING) -> Any:
@@ -309,13 +319,47 @@ def _describe(value: Any) -> str:
     return repr(value)
 
 
+#: the range of each quantity that tikwrc accepts as physical, by key name (SI): generous, but
+#: finite enough that the assembled matrices and their eigen-solves stay in f64's range
+PHYSICAL_RANGES: dict[str, tuple[float, float, str]] = {
+    **dict.fromkeys(("spans", "length", "axle_spacing", "bogie_spacing"), (1e-3, 1e5, "m")),
+    **dict.fromkeys(("position", "probes"), (-1e5, 1e5, "m")),
+    **dict.fromkeys(("approach", "exit"), (0.0, 1e5, "m")),
+    "E": (1e3, 1e14, "Pa"), "I": (1e-12, 1e6, "m^4"), "mass_per_length": (1e-3, 1e8, "kg/m"),
+    **dict.fromkeys(("mass", "body_mass", "bogie_mass", "wheelset_mass", "wheel_mass"), (1e-3, 1e9, "kg")),
+    **dict.fromkeys(("body_pitch_inertia", "bogie_pitch_inertia"), (1e-6, 1e12, "kg m^2")),
+    **dict.fromkeys(("contact_stiffness", "primary_stiffness", "secondary_stiffness", "suspension_stiffness"),
+                    (1e-3, 1e16, "N/m")),
+    **dict.fromkeys(("primary_damping", "secondary_damping", "suspension_damping"), (0.0, 1e12, "N s/m")),
+    "force": (1e-3, 1e10, "N"), "speed": (1e-9, 1e3, "m/s"), "dt": (1e-9, 1e3, "s"), "duration": (1e-9, 1e8, "s"),
+    "gravity": (0.0, 1e3, "m/s^2"), "initial_gap": (0.0, 10.0, "m"), "amplitudes": (-1.0, 1.0, "m"),
+    **dict.fromkeys(("wavelengths", "wavelength_min", "wavelength_max"), (1e-3, 1e5, "m")),
+    "phases": (-1e6, 1e6, "rad"), "scale": (0.0, 1e3, ""),
+    **dict.fromkeys(("damping_frequencies", "max_frequency"), (1e-6, 1e6, "Hz")),
+}
+
+
+def _physical_range(key: str) -> tuple[float, float, str] | None:
+    name = key.rsplit(".", 1)[-1].split("[", 1)[0]
+    return PHYSICAL_RANGES.get(name)
+
+
 def _number(value: Any, key: str, check: str | None, low: float | None, high: float | None,
             error: Callable[[str, str], ScenarioError]) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise error(key, f"expected a number, got {_describe(value)}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond f64
+        raise error(key, f"expected a finite number, got {value:.3e}") from None
     if not math.isfinite(value):
         raise error(key, f"expected a finite number, got {value}")
+    physical = _physical_range(key)
+    if physical is not None and low is None and high is None and not physical[0] <= value <= physical[1]:
+        if not (check == POSITIVE and value <= 0.0) and not (check == NON_NEGATIVE and value < 0.0):
+            lo, hi, unit = physical
+            raise error(key, f"{value:g} {unit} is outside {lo:g} … {hi:g} {unit}, the range tikwrc takes "
+                             f"as physical".replace("  ", " "))
     if check == POSITIVE and value <= 0.0:
         raise error(key, f"must be > 0, got {value:g}")
     if check == NON_NEGATIVE and value < 0.0:
@@ -401,9 +445,10 @@ def _parse_train(t: _Table) -> TrainSpec:
         raise t.error(t.path("consist"), f"expected a list of {{vehicle = NAME, count = N}} tables, got {_describe(raw)}")
     for i, item in enumerate(raw):
         entry = _Table(item, f"{t.path('consist')}.{i}", t.source, t.overrides)
-        consist.append((entry.string("vehicle", choices=tuple(VEHICLES)), entry.integer("count", 1, low=1)))
+        consist.append((entry.string("vehicle", choices=tuple(VEHICLES)),
+                        entry.integer("count", 1, low=1, high=MAX_CARS, why=LONG_TRAIN)))
         entry.finish()
-    wagons = t.integer("wagons", 50, low=1)
+    wagons = t.integer("wagons", 50, low=1, high=MAX_CARS, why=LONG_TRAIN)
     if "wagons" in t.data and (name is None or not TRAINS[name].takes_wagons):
         raise t.error(t.path("wagons"), "only a named train that takes wagons (freight) has this key")
     spec = TrainSpec(position=t.number("position"), name=name, consist=tuple(consist), wagons=wagons)
@@ -434,7 +479,8 @@ def _parse_irregularity(t: _Table) -> IrregularitySpec:
             kind=kind, psd=name, psd_file=table, scale=scale,
             wavelength_min=t.number("wavelength_min", 1.0, check=POSITIVE),
             wavelength_max=t.number("wavelength_max", 120.0, check=POSITIVE),
-            terms=t.integer("terms", 2000, low=1), seed=t.integer("seed", 0, low=0),
+            terms=t.integer("terms", 2000, low=1, high=MAX_TERMS, why=" (spectral lines: 2,000 resolve any band)"),
+            seed=t.integer("seed", 0, low=0),
             sample=t.integer("sample", 0, low=0))
         if spec.wavelength_min >= spec.wavelength_max:
             raise t.error(t.path("wavelength_min"), f"must be below wavelength_max ({spec.wavelength_max:g} m), "
@@ -503,8 +549,9 @@ def _parse_output(t: _Table) -> OutputSpec:
     wheels = [0] if wheels is _MISSING else wheels
     if not isinstance(wheels, list) or any(isinstance(w, bool) or not isinstance(w, int) or w < 0 for w in wheels):
         raise t.error(t.path("wheels"), f"expected a list of wheel indices (integers >= 0), got {_describe(wheels)}")
+    every = t.integer("every", 1, low=1)
     t.finish()
-    return OutputSpec(probes=probes, wheels=tuple(wheels))
+    return OutputSpec(probes=probes, wheels=tuple(wheels), every=every)
 
 
 def scenario_from_dict(data: dict, source: str = "<scenario>", overrides: tuple[str, ...] = ()) -> Scenario:

@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import TikwrcError
+
 
 @dataclass(frozen=True)
 class Vehicle:
@@ -147,6 +149,10 @@ def two_mass(
     )
 
 
+class VehicleError(TikwrcError, ValueError):
+    """A vehicle whose parameters give no static equilibrium."""
+
+
 def static_axle_loads(vehicle: Vehicle, gravity: float) -> np.ndarray:
     """Static force each axle puts on a rigid, level rail (N, compression positive).
 
@@ -160,7 +166,13 @@ def static_axle_loads(vehicle: Vehicle, gravity: float) -> np.ndarray:
     k = vehicle.stiffness.copy()
     for dof, kh in zip(vehicle.axle_dof[wheel], vehicle.axle_contact_stiffness[wheel]):
         k[dof, dof] += kh
-    u = np.linalg.solve(k, vehicle.loads(gravity))
+    try:
+        u = np.linalg.solve(k, vehicle.loads(gravity))
+    except np.linalg.LinAlgError:
+        raise VehicleError(f"{vehicle.name}: its stiffness matrix on rigid rails is singular; check the "
+                           f"suspension and contact stiffnesses") from None
+    if not np.all(np.isfinite(u)):
+        raise VehicleError(f"{vehicle.name}: its static deflection is not finite; check its stiffnesses and masses")
     loads[wheel] = -vehicle.axle_contact_stiffness[wheel] * u[vehicle.axle_dof[wheel]]
     return loads
 
