@@ -461,3 +461,40 @@ def test_a_lost_dask_scheduler_is_one_line_and_keeps_the_finished_samples(tmp_pa
             run_study(_study(path, 4), _model(path), tmp_path, batch=2, scheduler=cluster.scheduler_address)
     header, *rows = (tmp_path / "samples.csv").read_text().splitlines()
     assert len(rows) == 2  # the first batch, finished before the loss, is kept
+
+
+# -- item 4: a mesh too fine for f64 is refused; a solution that misses its equations says so --
+
+
+@pytest.mark.parametrize("elements", [10_000, 20_000])
+def test_a_mesh_too_fine_for_f64_is_refused_with_one_that_holds(elements):
+    """10,000 elements per span gave f1 = 4.816 Hz (true 4.778) and 20,000 a DAF of 3.26, exit 0."""
+    import re
+
+    import numpy as np
+
+    result = CliRunner().invoke(main, ["validate", "sprung_mass", "--set", f"bridge.elements_per_span={elements}"])
+    assert result.exit_code == 2 and result.output.count("\n") == 1
+    assert f"bridge.elements_per_span: {elements:,} elements per span make the bridge's stiffness" in result.output
+    holds = int(re.search(r"; ([\d,]+) keep it", result.output).group(1).replace(",", ""))
+    assert 1000 <= holds < elements
+    model = build(load_scenario(SCENARIOS / "sprung_mass.toml", [f"bridge.elements_per_span={holds}"]))
+    exact = (np.pi / 25.0) ** 2 * np.sqrt(2.87e9 * 2.9 / 2303.0) / (2 * np.pi)
+    assert model.frequencies[0] == pytest.approx(exact, rel=1e-5)
+
+
+def test_the_equilibrium_residual_is_round_off_and_flags_a_mesh_at_the_edge(tmp_path, monkeypatch):
+    """Ordinary runs meet the assembled equations to round-off (measured 8e-13); the 25 m beam
+    with 2,500 elements per span, near the edge of f64, misses them by 7e-6 to 1.2e-5 (round-off
+    of its ill-conditioned bands: the value varies with the kernels' thread count)."""
+    import tikwrc.guards
+
+    ordinary = CliRunner().invoke(main, ["run", "bouncing_wheel", "--no-plots", "--out", str(tmp_path / "a")])
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert ordinary.exit_code == 0 and summary["equilibrium_residual_max"] < 1e-10
+    monkeypatch.setattr(tikwrc.guards, "EQUILIBRIUM_TOLERANCE", 1e-7)
+    edge = CliRunner().invoke(main, ["run", "sprung_mass", "--no-plots", "--set", "bridge.elements_per_span=2500",
+                                     "--out", str(tmp_path / "b")])
+    summary = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert edge.exit_code == 0 and summary["equilibrium_residual_max"] > 1e-6
+    assert "warning: the solution misses the assembled equation of motion" in edge.output

@@ -126,6 +126,7 @@ def main(verbose: bool) -> None:
 def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: str, solver: str | None,
         no_plots: bool) -> None:
     """Run SCENARIO (a TOML file or a shipped scenario's name); write summary.json, history.csv, plots."""
+    from . import guards
     from .outdir import output_folder
     from .runner import expected_output_bytes, write_outputs
     from .runner import run as run_model
@@ -148,6 +149,10 @@ def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: s
     for name in ("cg_unconverged_steps", "contact_unsettled_steps"):
         if s[name]:
             click.echo(f"  warning: {s[name]} steps with {name.replace('_', ' ')}", err=True)
+    if (s["equilibrium_residual_max"] or 0.0) > guards.EQUILIBRIUM_TOLERANCE:
+        click.echo(f"  warning: the solution misses the assembled equation of motion by {s['equilibrium_residual_max']:.1e} "
+                   f"(relative; {guards.EQUILIBRIUM_TOLERANCE:g} allowed): the model is at the edge of what f64 can solve "
+                   f"(a coarser mesh, bridge.elements_per_span, would be more accurate)", err=True)
     click.echo(f"  wrote {', '.join(str(p) for p in written)}")
     if s["diverged"]:
         _fail(f"{path}: the run diverged ({s['divergence']}); the outputs hold the steps up to there, marked "

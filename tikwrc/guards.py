@@ -68,3 +68,35 @@ def response_bound(system, profiles: Sequence, duration: float) -> ResponseBound
     displacement = FLOOR + FACTOR * scale
     stiffest = float(np.max(system.axle_kh[wheel], initial=0.0))
     return ResponseBound(displacement=displacement, force=FACTOR * weight + stiffest * displacement + 1.0)
+
+
+#: the relative equilibrium residual above which a run is said to be wrong (normal runs: 1e-12
+#: to 3e-11; the 25 m beam with 2,000 elements per span, at the edge of f64, 3e-6)
+EQUILIBRIUM_TOLERANCE = 1e-5
+
+
+class EquilibriumCheck:
+    """The equation of motion of the whole coupled system, ``M a + C v + K u + K_c u − f_c − F``,
+    evaluated with the assembled sparse matrices at a state the kernels produced; relative to
+    the sum of the terms' magnitudes. It checks what the kernels' own convergence test cannot:
+    that their banded operators and factors solved the system that was assembled. Newmark's
+    state meets the equation at its own time exactly; HHT-α and the explicit schemes meet it
+    elsewhere, so they are not checked."""
+
+    def __init__(self, system, scheme: str, alpha: float):
+        self.system = system
+        self.active = scheme == "newmark" and alpha == 0.0
+        if self.active:
+            self.k, self.m, self.c = system.structural_matrices()
+            self.load = system.vehicle_loads()
+
+    def residual(self, t: float, u: np.ndarray, v: np.ndarray, a: np.ndarray, in_contact: np.ndarray,
+                 system=None) -> float:
+        """The relative residual at time ``t`` (s) of state ``u, v, a`` with contact ``in_contact``
+        (``system``: the same model on another rail profile, a batch's sample)."""
+        system = self.system if system is None else system
+        k_c, f_c, _ = system.contact_terms(t, np.asarray(in_contact, dtype=bool))
+        terms = (self.m @ a, self.c @ v, self.k @ u, k_c @ u, -f_c, -self.load)
+        total = np.sum(terms, axis=0)
+        scale = np.linalg.norm(np.sum(np.abs(terms), axis=0))
+        return float(np.linalg.norm(total) / scale) if scale > 0.0 else 0.0

@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import layout as L
-from .guards import response_bound
+from .guards import EquilibriumCheck, response_bound
 from .irregularity import GridProfile, Profile, SineProfile
 from .modal import ModalBridge
 from .recording import History, Probes, Recorder, stack_history
@@ -319,6 +319,8 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
 
     parts = [[_initial_row(s, probes, st)] for s, st in zip(systems, states)]
     bound = response_bound(system, profiles, total * settings.dt)
+    equilibrium = EquilibriumCheck(system, settings.scheme, settings.newmark.alpha)
+    residuals: list[list[float]] = [[] for _ in profiles]
     done = 0
     chunk = min(total, 50)
     interrupted = False
@@ -347,6 +349,12 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
                 _log.warning("diverged after %d of %d steps: %s", done, total, next(d for d in diverged if d))
                 break
             done += chunk
+            if equilibrium.active:
+                state = {name: device[name].to_numpy() for name in ("u", "v", "a")}
+                status = device["axs"].to_numpy()[:, :, L.AXS_STATUS] > 0
+                for i, sample in enumerate(systems):  # each sample's own rail profile
+                    residuals[i].append(equilibrium.residual(done * settings.dt, state["u"][i], state["v"][i],
+                                                             state["a"][i], status[i], system=sample))
             if progress is not None:
                 progress(done, total)
             rate = elapsed / chunk
@@ -360,6 +368,6 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     for i in range(len(profiles)):
         merged = {k: np.concatenate([p[k] for p in parts[i]]) for k in parts[i][0]}
         sep = float(first_sep[i]) if first_sep[i] >= 0.0 else None
-        histories.append(stack_history(t, probes, merged, sep, interrupted, chunks=tuple(timings),
-                                       diverged=diverged[i]))
+        history = stack_history(t, probes, merged, sep, interrupted, chunks=tuple(timings), diverged=diverged[i])
+        histories.append(dataclasses.replace(history, equilibrium_residual_max=max(residuals[i], default=None)))
     return histories

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .beam import Beam, build_beam, rayleigh_coefficients
+from .conditioning import STATIC_ACCURACY, coarser_mesh_that_holds, static_solve_error
 from .integrator import Newmark, SolverSettings
 from .irregularity import (
     Profile,
@@ -91,8 +92,12 @@ def build_vehicle(spec: VehicleSpec) -> Vehicle:
 
 
 def build_beam_from(scenario: Scenario) -> Beam:
+    return _beam_with(scenario, scenario.bridge.elements_per_span)
+
+
+def _beam_with(scenario: Scenario, elements_per_span: int) -> Beam:
     b = scenario.bridge
-    return build_beam(b.spans, b.E, b.I, b.mass_per_length, b.elements_per_span, b.continuous,
+    return build_beam(b.spans, b.E, b.I, b.mass_per_length, elements_per_span, b.continuous,
                       lumped_mass=b.mass == "lumped")
 
 
@@ -204,6 +209,13 @@ def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge, tuple[float, f
     :data:`N_FREQUENCIES` frequencies (Hz)."""
     beam = build_beam_from(scenario)
     b = scenario.bridge
+    error = static_solve_error(beam)
+    if not error <= STATIC_ACCURACY:
+        raise scenario.error("bridge.elements_per_span", f"{b.elements_per_span:,} elements per span make the "
+                             f"bridge's stiffness matrix too ill-conditioned for f64: a static solve keeps a "
+                             f"relative accuracy of {error:.1e} ({STATIC_ACCURACY:g} needed); "
+                             f"{coarser_mesh_that_holds(lambda n: _beam_with(scenario, n), b.elements_per_span):,} "
+                             f"keep it")
     freqs = beam.frequencies(N_FREQUENCIES)
     f_pair = b.damping_frequencies or _first_distinct(beam, freqs)
     rayleigh = rayleigh_coefficients(b.damping_ratio, *f_pair)

@@ -72,6 +72,9 @@ class History:
     chunks: tuple[tuple[int, float], ...] = ()
     #: why the run was stopped as diverged (see :mod:`tikwrc.guards`), None if it was not
     diverged: str | None = None
+    #: the largest relative residual of the assembled equation of motion at the ends of the
+    #: kernel launches (see :class:`tikwrc.guards.EquilibriumCheck`); None where not checked
+    equilibrium_residual_max: float | None = None
 
     @property
     def steps(self) -> int:

@@ -140,6 +140,7 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
         interrupted=bool(history.interrupted),
         diverged=history.diverged is not None,
         divergence=history.diverged,
+        equilibrium_residual_max=history.equilibrium_residual_max,
         midspan_displacement_min=first["midspan_displacement_min"],
         midspan_displacement_max=first["midspan_displacement_max"],
         midspan_acceleration_max_abs=first["midspan_acceleration_max_abs"],
