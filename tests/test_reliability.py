@@ -498,3 +498,48 @@ def test_the_equilibrium_residual_is_round_off_and_flags_a_mesh_at_the_edge(tmp_
     summary = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert edge.exit_code == 0 and summary["equilibrium_residual_max"] > 1e-6
     assert "warning: the solution misses the assembled equation of motion" in edge.output
+
+
+# -- item 9: physics the inputs make dubious is said; overlapping vehicles are refused --------
+
+
+def test_a_contact_spring_the_step_cannot_resolve_is_warned_about():
+    """A 1e15 N/m contact spring under the 5.75 t mass: period 2π √(m/k) = 1.51e-5 s against a
+    4.5 ms step (the peak force then went 67 kN at 4.5 ms, 142 kN at 0.1 ms, without a word)."""
+    import numpy as np
+
+    result = CliRunner().invoke(main, ["validate", "sprung_mass", "--set", "vehicles.0.contact_stiffness=1e15"])
+    period = 2 * np.pi * np.sqrt(5750.0 / 1e15)
+    assert result.exit_code == 0
+    assert f"shortest contact period ({period:.3g} s" in result.output
+    # the shipped scenarios are not warned about (the main job: 4.1 steps per contact period,
+    # where halving dt twice moves its peak contact force by 0.47 %)
+    for name in ("sprung_mass", "freight_viaduct", "two_mass", "bouncing_wheel"):
+        assert "warning" not in CliRunner().invoke(main, ["validate", name]).output, name
+
+
+def test_an_irregularity_far_beyond_the_linear_range_is_warned_about(tmp_path):
+    """A 0.3 m sine of 2.5 m wavelength launched the two-mass wheel 17 m up, exit 0, no word."""
+    result = CliRunner().invoke(main, ["run", "two_mass_irregular", "--no-plots", "--set", "irregularity.amplitudes=[0.3]",
+                                       "--out", str(tmp_path)])
+    assert result.exit_code == 0
+    assert "the rail profile's slope reaches 0.75" in result.output
+    assert "a recorded wheel rose" in result.output
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert len(summary["warnings"]) == 2
+    shipped = CliRunner().invoke(main, ["run", "two_mass_irregular", "--no-plots", "--out", str(tmp_path / "ok")])
+    assert "warning" not in shipped.output
+
+
+def test_overlapping_vehicles_are_refused():
+    from helpers import scenario_table
+
+    from tikwrc.scenario import ScenarioError, scenario_from_dict
+
+    carriage = dict(type="car", preset="paper-carriage")
+    table = scenario_table([dict(position=-2.0, **carriage), dict(position=-6.0, **carriage)], duration=2.0)
+    with pytest.raises(ScenarioError, match=r"vehicles.1.position: paper-carriage .* overlaps .*one behind the other"):
+        build(scenario_from_dict(table))
+    table["vehicles"][1]["position"] = -40.0
+    table["track"] = dict(approach=60.0)
+    build(scenario_from_dict(table))  # one behind the other

@@ -149,6 +149,8 @@ def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: s
     for name in ("cg_unconverged_steps", "contact_unsettled_steps"):
         if s[name]:
             click.echo(f"  warning: {s[name]} steps with {name.replace('_', ' ')}", err=True)
+    for line in s["warnings"]:
+        click.echo(f"  warning: {line}", err=True)
     if (s["equilibrium_residual_max"] or 0.0) > guards.EQUILIBRIUM_TOLERANCE:
         click.echo(f"  warning: the solution misses the assembled equation of motion by {s['equilibrium_residual_max']:.1e} "
                    f"(relative; {guards.EQUILIBRIUM_TOLERANCE:g} allowed): the model is at the edge of what f64 can solve "
@@ -184,6 +186,8 @@ def validate(scenario: str, overrides: tuple[str, ...]) -> None:
     if model.stability is not None:
         click.echo(f"  stability limit: {model.stability.describe()}")
     click.echo(f"  size: {model.size.describe()}")
+    for line in model.warnings:
+        click.echo(f"  warning: {line}", err=True)
 
 
 def _band(text: str) -> tuple[float, float]:

@@ -65,6 +65,8 @@ class Model:
     stability: StabilityLimit | None = None
     #: steps, DOFs and memory of a run (see :mod:`tikwrc.runsize`)
     size: RunSize | None = None
+    #: physics that the inputs make dubious, one line each (reported, not refused)
+    warnings: tuple[str, ...] = ()
 
     @property
     def duration(self) -> float:
@@ -252,6 +254,7 @@ def build(scenario: Scenario) -> Model:
     steps = max(1, math.ceil(duration / solver.dt - 1e-9))
     size = check_size(scenario, system, steps)
     _check_track(scenario, system, steps * solver.dt, keys)
+    _check_overlap(scenario, system, keys)
     profile = build_profile(scenario, track_extent(scenario, beam), travel_extent(system, steps * solver.dt))
     system = dataclasses.replace(system, profile=profile)
     for j, x in enumerate(scenario.output.probes):
@@ -268,8 +271,66 @@ def build(scenario: Scenario) -> Model:
         contact_max_iterations=solver.contact_max_iterations, preconditioner=solver.preconditioner)
     probes = default_probes(system, scenario.output.probes, scenario.output.wheels)
     limit = _check_explicit(scenario, system, settings, keys) if solver.scheme in EXPLICIT_SCHEMES else None
+    warnings = contact_period_warnings(scenario, system) + profile_warnings(scenario, system, steps * solver.dt)
     return Model(scenario=scenario, system=system, settings=settings, probes=probes, frequencies=freqs,
-                 stability=limit, size=size)
+                 stability=limit, size=size, warnings=tuple(warnings))
+
+
+def _check_overlap(scenario: Scenario, system: CoupledSystem, keys: list[str]) -> None:
+    """Two vehicles may not stand inside each other: the axles of a multi-axle vehicle span an
+    interval no other vehicle's axle may lie in."""
+    spans = []
+    for i in range(len(system.vehicles)):
+        x0 = system.axle_x0[system.axle_vehicle == i]
+        if len(x0):
+            spans.append((float(x0.min()), float(x0.max()), i))
+    spans.sort()
+    for (lo_a, hi_a, a), (lo_b, hi_b, b) in zip(spans, spans[1:]):
+        if lo_b < hi_a - 1e-9 or (lo_b == lo_a and hi_a > lo_a):
+            late, early = max(a, b), min(a, b)  # the one listed later is the one placed wrong
+            where = {i: f"{system.vehicles[i].name} (axles at x = {lo:g} … {hi:g} m)" for lo, hi, i in spans}
+            raise scenario.error(keys[late], f"{where[late]} overlaps {where[early]}; place the vehicles one "
+                                             f"behind the other")
+
+
+#: fewer steps than this per contact period is a contact the time step does not resolve
+#: (Newmark's period error Ω²/12 is then above 20 %; see contact_period_warnings)
+STEPS_PER_CONTACT_PERIOD = 4.0
+
+
+def contact_period_warnings(scenario: Scenario, system: CoupledSystem) -> list[str]:
+    """A warning when ``solver.dt`` does not resolve the shortest contact period 2π √(m_w/k_H)
+    of a wheel (its own mass on its contact spring): the contact forces then depend on dt."""
+    k, m, c = system.structural_matrices()
+    wheel = system.is_wheel & ~system.axle_massless
+    if not np.any(wheel):
+        return []
+    period = 2.0 * np.pi * np.sqrt(m.diagonal()[system.axle_dof[wheel]] / system.axle_kh[wheel])
+    shortest = float(period.min())
+    if scenario.solver.dt * STEPS_PER_CONTACT_PERIOD <= shortest:
+        return []
+    return [f"solver.dt = {scenario.solver.dt:g} s is longer than a quarter of the shortest contact period "
+            f"({shortest:.3g} s, a wheel on its contact spring): the contact forces will depend on dt; use "
+            f"dt <= {shortest / 10:.3g} s to resolve it"]
+
+
+#: a wheel moving over a range this many times what its rail accounts for left the linear range
+LIFT_FACTOR = 10.0
+
+
+def profile_warnings(scenario: Scenario, system: CoupledSystem, duration: float) -> list[str]:
+    """A warning when the rail profile is far beyond what a wheel can follow in contact: its
+    amplitude more than a tenth of its shortest wavelength (slopes near 1)."""
+    irr = scenario.irregularity
+    if irr.kind == "none":
+        return []
+    x = np.linspace(*travel_extent(system, duration), 20001)
+    f = system.profile(x)
+    slope = np.abs(np.gradient(f, x)).max() if len(x) > 1 else 0.0
+    if slope <= 0.1:
+        return []
+    return [f"the rail profile's slope reaches {slope:.2g} (amplitude {np.abs(f).max():.3g} m): far beyond the "
+            f"linear range of the contact model (real track: below 0.01); check irregularity.scale and its amplitudes"]
 
 
 def check_size(scenario: Scenario, system: CoupledSystem, steps: int, batch: int = 1) -> RunSize:

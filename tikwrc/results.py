@@ -141,6 +141,7 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
         diverged=history.diverged is not None,
         divergence=history.diverged,
         equilibrium_residual_max=history.equilibrium_residual_max,
+        warnings=list(model.warnings) + response_warnings(model, history, first["static_midspan_displacement"]),
         midspan_displacement_min=first["midspan_displacement_min"],
         midspan_displacement_max=first["midspan_displacement_max"],
         midspan_acceleration_max_abs=first["midspan_acceleration_max_abs"],
@@ -176,6 +177,31 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
         spans=spans,
         wheels=wheels,
     )
+
+
+#: a wheel rising this many times what its rail, gap and springs account for left the linear range
+LIFT_FACTOR = 10.0
+
+
+def response_warnings(model: Model, history: History, static_deflection: float) -> list[str]:
+    """A warning when a recorded wheel rose far above where it started: more than
+    :data:`LIFT_FACTOR` times the rail profile's amplitude, its initial gap, its static
+    compression and the bridge's static deflection together (a wheel launched off the rail)."""
+    system = model.system
+    if history.steps == 0 or len(history.probes.wheels) == 0:
+        return []
+    x = np.linspace(float(system.axle_x0.min()), float(system.axle_x0.max() + system.speed * history.t[-1]), 20001)
+    wheel = system.is_wheel
+    compression = float(np.max(system.axle_static_load[wheel] / system.axle_kh[wheel], initial=0.0))
+    scale = (float(np.abs(system.profile(x)).max()) + float(np.max(system.gaps, initial=0.0)) + compression
+             + abs(static_deflection or 0.0))
+    rise = history.wheel_displacement - history.wheel_displacement[0]
+    highest = float(np.nanmax(rise)) if np.isfinite(rise).any() else 0.0
+    if scale <= 0.0 or highest <= LIFT_FACTOR * scale:
+        return []
+    return [f"a recorded wheel rose {highest:.3g} m above where it started, {highest / scale:.0f} times what its rail "
+            f"profile, gap, static compression and the bridge's deflection account for ({scale:.3g} m): the response "
+            f"is far beyond the linear range of the model"]
 
 
 def history_table(history: History) -> tuple[list[str], np.ndarray]:
