@@ -543,3 +543,113 @@ def test_overlapping_vehicles_are_refused():
     table["vehicles"][1]["position"] = -40.0
     table["track"] = dict(approach=60.0)
     build(scenario_from_dict(table))  # one behind the other
+
+
+# -- item 12: overrides and start-up -------------------------------------------------------------
+
+
+def test_a_measured_profile_can_be_switched_off_from_the_command_line(tmp_path):
+    (tmp_path / "rail.csv").write_text("x,f\n-100,0\n0,0.001\n100,0\n200,0\n")
+    scenario = tmp_path / "s.toml"
+    scenario.write_text((SCENARIOS / "sprung_mass.toml").read_text()
+                        + '\n[irregularity]\nkind = "file"\npath = "rail.csv"\n')
+    off = CliRunner().invoke(main, ["validate", str(scenario), "--set", "irregularity.kind=none"])
+    assert off.exit_code == 0, off.output
+    still = CliRunner().invoke(main, ["validate", str(scenario), "--set", "irregularity.kind=none",
+                                      "--set", "irregularity.terms=3"])
+    assert still.exit_code == 2 and "irregularity.terms: unknown key (allowed here" in still.output
+
+
+def test_a_vehicle_that_does_not_reach_the_bridge_in_a_short_run_is_a_warning(tmp_path):
+    from helpers import TWO_MASS, scenario_table
+    from tikwrc.scenario import ScenarioError, scenario_from_dict
+
+    table = scenario_table([dict(position=0.0, **TWO_MASS), dict(position=-25.0, **TWO_MASS)], duration=0.5)
+    model = build(scenario_from_dict(table))
+    assert any("vehicles.1.position" in w and "never reaches the bridge" in w for w in model.warnings)
+    table["vehicles"] = [dict(position=-25.0, **TWO_MASS)]
+    with pytest.raises(ScenarioError, match="vehicles.0.position: .*nor does any axle of the run"):
+        build(scenario_from_dict(table))
+
+
+def test_a_wheel_starting_on_a_support_starts_at_rest():
+    """The central difference for the start velocity straddled the bridge's end: −4.9e-7 m/s."""
+    from tikwrc.statics import initial_state
+
+    model = build(load_scenario(SCENARIOS / "sprung_mass.toml", []))
+    assert model.system.axle_x0[0] == 0.0
+    assert initial_state(model.system).v[model.system.n_beam:].tolist() == [0.0]
+
+
+# -- item 13: smaller things a user notices ---------------------------------------------------
+
+
+def test_an_explicit_run_does_not_claim_a_linear_solver(tmp_path):
+    result = CliRunner().invoke(main, ["run", "two_mass", "--no-plots", "--set", "bridge.model=modal", "--set",
+                                       "bridge.modes=5", "--set", "solver.scheme=central_difference",
+                                       "--set", "solver.dt=0.0005", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["solver"] == "explicit" and summary["cg_iterations_mean"] is None
+    assert "(central_difference, explicit)" in result.output
+
+
+def test_messages_read_right():
+    from tikwrc.irregularity import ProfileError, measured_profile
+
+    misspelt = CliRunner().invoke(main, ["validate", "sprung_mass", "--set", "solver.dtx=1"])
+    assert "unknown key; did you mean 'dt'? (allowed here" in misspelt.output
+    unknown = CliRunner().invoke(main, ["validate", "sprung_mass", "--set", "solver.zzzzzz=1"])
+    assert "unknown key (allowed here" in unknown.output and "; (" not in unknown.output
+    fast = CliRunner().invoke(main, ["validate", "sprung_mass", "--set", "speed=500"])
+    assert "(with --set speed=500): track.exit:" in fast.output  # the override named, though on another key
+    listing = CliRunner().invoke(main, ["vehicles"]).output
+    assert " 1 axles" not in listing and "4 axles" in listing
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "p.csv")
+        with open(path, "w") as handle:
+            handle.write("x,f\n0,0\n1,nan\n2,0\n3,0\n4,0\n")
+        with pytest.raises(ProfileError, match=r"data row 2 \(1, nan\) is not finite"):
+            measured_profile(path)
+
+
+def test_drawing_a_smooth_scenarios_profile_is_refused(tmp_path):
+    result = CliRunner().invoke(main, ["irregularity", "--scenario", "sprung_mass", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "the scenario's rail is smooth" in result.output
+
+
+def test_plots_have_titles_and_whole_counts(tmp_path):
+    """Read back from the figures as drawn (matplotlib objects, not pixels)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import numpy as np
+
+    import tikwrc.plotting as plotting
+
+    captured = []
+    monkey = pytest.MonkeyPatch()
+    monkey.setattr(plotting, "_save", lambda fig, path: captured.append((path.name, fig)) or path)
+    try:
+        from tikwrc.runner import run
+
+        model = build(load_scenario(SCENARIOS / "sprung_mass.toml", []))
+        plotting.plot_history(run(model), tmp_path)
+        header = ["speed", "speed_ratio", "span1_daf", "span1_midspan_acceleration_max_abs"]
+        plotting.plot_sweep(header, np.array([[20.0, 0.1, 1.0, 0.5], [30.0, 0.15, 1.1, 0.6]]), tmp_path,
+                            title="a sweep", against="speed_ratio")
+        values = {"contact_unloading_max": np.array([0.9, 1.0, 1.0, 0.95, 1.0])}
+        stats = {"contact_unloading_max": {"mean": 0.97, "p95": 1.0}, "study": {"confidence": 0.95}}
+        plotting.plot_study(values, stats, tmp_path, "a study")
+    finally:
+        monkey.undo()
+    figures = dict(captured)
+    assert figures["wheels.png"].axes[0].get_title().endswith("recorded wheels")
+    sweep = figures["sweep.png"]
+    assert sweep.axes[0].get_title() == "a sweep" and "speed ratio" in sweep.axes[1].get_xlabel()
+    ticks = figures["histogram_contact_unloading_max.png"].axes[0].get_yticks()
+    assert np.allclose(ticks, np.round(ticks))
+    band = figures["running_mean.png"].axes[0].collections[0].get_paths()[0].vertices[:, 1]
+    assert band.max() <= 1.0 + 1e-12

@@ -167,7 +167,7 @@ def test_explicit_bouncing_wheel_meets_the_drop_formula_and_separates():
     assert abs(summary["first_separation_time"] - drop_first_separation_time(5750.0, 9.81, 1.595e6, 0.01)) \
         <= result.model.settings.dt + 1e-12
     assert summary["scheme"] == "central_difference" and summary["stability_limit_dt"] > result.model.settings.dt
-    assert summary["cg_iterations_max"] == 0
+    assert summary["solver"] == "explicit" and summary["cg_iterations_max"] is None  # no linear solve
 
 
 def test_direct_solver_is_refused_for_an_explicit_scheme():

@@ -71,6 +71,11 @@ class _LazyProgress:
             self.bar.__exit__(None, None, None)
 
 
+def _count(n: int, noun: str) -> str:
+    """``1 axle``, ``2 axles``."""
+    return f"{n:,} {noun}{'' if n == 1 else 's'}"
+
+
 def _fail(message: str, code: int = 2) -> None:
     click.echo(f"error: {message}", err=True)
     sys.exit(code)
@@ -141,7 +146,7 @@ def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: s
             progress.close()
         written = write_outputs(result, out_dir, plots=not no_plots)
     s = result.summary
-    click.echo(f"{s['scenario']}: {s['steps']} steps of {s['dt']:g} s in {s['wall_time']:.2f} s ({s['solver']})")
+    click.echo(f"{s['scenario']}: {s['steps']} steps of {s['dt']:g} s in {s['wall_time']:.2f} s ({s['scheme']}, {s['solver']})")
     click.echo(f"  midspan deflection min {s['midspan_displacement_min']:.6g} m, static {s['static_midspan_displacement']:.6g} m, "
                f"DAF {s['daf']:.4f}" if s["daf"] is not None else "  DAF undefined (no static deflection)")
     click.echo(f"  contact force {s['contact_force_min']:.6g} … {s['contact_force_max']:.6g} N, "
@@ -208,8 +213,11 @@ def _scenario_draw(scenario: str, overrides: tuple[str, ...], dx: float):
     from .irregularity import ProfileDraw, SineProfile, band_variance, psd_from_csv, psd_model
     from .model import track_extent
 
-    model, _ = _load(scenario, overrides)
+    model, path = _load(scenario, overrides)
     irr = model.scenario.irregularity
+    if irr.kind == "none":
+        raise ScenarioError(f"{path}: irregularity.kind: the scenario's rail is smooth (kind = \"none\"): there is "
+                            f"no profile to draw")
     lo, hi = track_extent(model.scenario, model.system.beam)
     x = np.arange(lo, hi + 0.5 * dx, dx)
     f = model.system.profile(x)
@@ -357,7 +365,8 @@ def sweep(scenario, speed_range, unit, ratio_range, overrides, workers, resume, 
     written = [out_dir / "sweep.csv"]
     if rows:
         header, values = read_table(out_dir / "sweep.csv")
-        written.append(plot_sweep(header, values, out_dir, unit))
+        written.append(plot_sweep(header, values, out_dir, unit, title=model.scenario.name,
+                                  against="speed_ratio" if ratio_range is not None else "speed"))
     click.echo(f"{model.scenario.name}: {len(rows)} of {len(speeds)} speeds; wrote {', '.join(map(str, written))}")
     if interrupted:
         click.echo("interrupted: sweep.csv holds the finished speeds; run again with --resume", err=True)
@@ -522,7 +531,7 @@ def vehicles() -> None:
         axle_load = static_axle_loads(vehicle, 9.81).max() / 9.81e3
         total = (p.body_mass + 2 * p.bogie_mass + vehicle.n_axles * p.wheelset_mass) / 1e3
         click.echo(f"  {name}: {entry.description}")
-        click.echo(f"      {vehicle.n_axles} axles, {total:.1f} t, {axle_load:.2f} t/axle, length {p.length:g} m, "
+        click.echo(f"      {_count(vehicle.n_axles, 'axle')}, {total:.1f} t, {axle_load:.2f} t/axle, length {p.length:g} m, "
                    f"bogie centres {p.bogie_spacing:g} m, axle spacing {p.axle_spacing:g} m")
         click.echo(f"      body {p.body_mass / 1e3:g} t, bogie {p.bogie_mass / 1e3:g} t, wheelset {p.wheelset_mass / 1e3:g} t; "
                    f"k1 {p.primary_stiffness:.4g} N/m, c1 {p.primary_damping:.4g} N s/m per axle; "
@@ -535,7 +544,7 @@ def vehicles() -> None:
     for name, entry in TRAINS.items():
         cars = entry.build(50)
         axles = sum(v.n_axles for v in cars)
-        click.echo(f"  {name}: {entry.description}; {axles} axles{' (50 wagons)' if entry.takes_wagons else ''}")
+        click.echo(f"  {name}: {entry.description}; {_count(axles, 'axle')}{' (50 wagons)' if entry.takes_wagons else ''}")
         click.echo(f"      source: {entry.source}")
     click.echo(f"  HSLM assumptions: {HSLM_ASSUMPTIONS}")
 

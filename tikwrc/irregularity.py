@@ -230,8 +230,12 @@ def _read_columns(path: Path, names: tuple[str, ...]) -> tuple[np.ndarray, ...]:
         data = np.array([[float(row[i]) for i in idx] for row in rows])
     except (ValueError, IndexError) as err:
         raise ProfileError(f"{path}: a row is not numeric ({err})") from None
-    if data.size == 0 or not np.all(np.isfinite(data)):
-        raise ProfileError(f"{path}: no finite data rows")
+    if data.size == 0:
+        raise ProfileError(f"{path}: no data rows")
+    bad = np.flatnonzero(~np.all(np.isfinite(data), axis=1))
+    if len(bad):
+        raise ProfileError(f"{path}: data row {bad[0] + 1} ({', '.join(rows[bad[0]])}) is not finite"
+                           + (f", and {len(bad) - 1} more" if len(bad) > 1 else ""))
     return tuple(data[:, j] for j in range(len(names)))
 
 

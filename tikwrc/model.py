@@ -164,8 +164,11 @@ def scenario_vehicles(scenario: Scenario) -> tuple[list[Vehicle], list[float], l
     return vehicles, positions, gaps, keys
 
 
-def _check_track(scenario: Scenario, system: CoupledSystem, duration: float, keys: list[str]) -> None:
+def _check_track(scenario: Scenario, system: CoupledSystem, duration: float, keys: list[str]) -> list[str]:
+    """Refuse a vehicle off the rails; warn of one that does not reach the bridge within the run
+    (a run shortened for a quick look), refusing only a run in which no axle ever does."""
     beam_length = system.beam.length
+    late = []
     approach, exit_ = scenario.track.approach, scenario.track.exit
     speed = scenario.speed
     for i, key in enumerate(keys):
@@ -181,13 +184,18 @@ def _check_track(scenario: Scenario, system: CoupledSystem, duration: float, key
         arrival = -x0.max() / speed
         leads = key != "train.position" or i == keys.index(key)  # a train must reach it with its front
         if leads and arrival > duration:
-            raise scenario.error(key, f"{what}: its front axle reaches the bridge at t = {arrival:g} s, after the "
-                                      f"end of the run (solver.duration = {duration:g} s): it never reaches the bridge")
+            late.append((key, f"{what}: its front axle reaches the bridge at t = {arrival:g} s, after the end of "
+                              f"the run (solver.duration = {duration:g} s)"))
         front_end = x0.max() + speed * duration
         if front_end > beam_length + exit_ + 1e-9:
-            raise scenario.error("track.exit", f"the front axle of {key.rsplit('.', 1)[0]} runs to x = {front_end:g} m, past the end of "
+            owner = "the train" if key == "train.position" else key.rsplit(".", 1)[0]
+            raise scenario.error("track.exit", f"the front axle of {owner} runs to x = {front_end:g} m, past the end of "
                                                f"the exit rail ({beam_length:g} + {exit_:g} m); lengthen track.exit "
                                                f"or shorten solver.duration")
+    if late and float(system.axle_x0.max()) + speed * duration < 0.0:
+        key, problem = late[0]
+        raise scenario.error(key, problem + ": it never reaches the bridge, nor does any axle of the run")
+    return [f"{key}: {problem}: it never reaches the bridge" for key, problem in late]
 
 
 def track_extent(scenario: Scenario, beam: Beam) -> tuple[float, float]:
@@ -253,7 +261,7 @@ def build(scenario: Scenario) -> Model:
         raise scenario.error("solver.dt", f"the step ({solver.dt:g} s) is longer than the run ({duration:g} s)")
     steps = max(1, math.ceil(duration / solver.dt - 1e-9))
     size = check_size(scenario, system, steps)
-    _check_track(scenario, system, steps * solver.dt, keys)
+    late = _check_track(scenario, system, steps * solver.dt, keys)
     _check_overlap(scenario, system, keys)
     profile = build_profile(scenario, track_extent(scenario, beam), travel_extent(system, steps * solver.dt))
     system = dataclasses.replace(system, profile=profile)
@@ -271,7 +279,7 @@ def build(scenario: Scenario) -> Model:
         contact_max_iterations=solver.contact_max_iterations, preconditioner=solver.preconditioner)
     probes = default_probes(system, scenario.output.probes, scenario.output.wheels)
     limit = _check_explicit(scenario, system, settings, keys) if solver.scheme in EXPLICIT_SCHEMES else None
-    warnings = contact_period_warnings(scenario, system) + profile_warnings(scenario, system, steps * solver.dt)
+    warnings = late + contact_period_warnings(scenario, system) + profile_warnings(scenario, system, steps * solver.dt)
     return Model(scenario=scenario, system=system, settings=settings, probes=probes, frequencies=freqs,
                  stability=limit, size=size, warnings=tuple(warnings))
 

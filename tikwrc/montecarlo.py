@@ -139,7 +139,8 @@ def run_batch(model, seed: int, samples: Sequence[int]) -> list[dict]:
     rows = []
     for k, profile, history in zip(samples, profiles, histories):
         sampled = dataclasses.replace(model, system=dataclasses.replace(model.system, profile=profile))
-        summary = summarize(sampled, history, 0.0, "cg", current_arch(), static=static)
+        solver = "explicit" if model.stability is not None else "cg"
+        summary = summarize(sampled, history, 0.0, solver, current_arch(), static=static)
         rows.append(sample_row(summary, int(k), seed))
     return rows
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from .files import atomic_write
 from .results import Result, acceleration_cutoff, lowpass
@@ -94,6 +95,7 @@ def plot_history(result: Result, out_dir: Path) -> list[Path]:
         axes[1].set_ylabel("acceleration (m/s²)")
         axes[2].set_ylabel("contact force (kN)")
         axes[2].set_xlabel("time (s)")
+        axes[0].set_title(f"{model.scenario.name}: recorded wheels", fontsize=10)
         for ax in axes:
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=8, loc="best")
@@ -124,6 +126,7 @@ def plot_profile(draw, out_dir: Path) -> list[Path]:
         ax.set_ylim(target.min() / 1e3, target.max() * 10.0)
     ax.set_xlabel("angular wavenumber Ω (rad/m)")
     ax.set_ylabel("one-sided PSD S(Ω) (m²/(rad/m))")
+    ax.set_title(f"{draw.label}: PSD", fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     _layout(fig)
@@ -159,11 +162,13 @@ def plot_modes(x: np.ndarray, shapes: np.ndarray, frequencies: np.ndarray, suppo
 DECK_ACCELERATION_LIMIT_BALLASTED = 3.5
 
 
-def plot_sweep(header: list[str], values, out_dir: Path, unit: str = "m/s") -> Path:
-    """``sweep.png``: DAF and peak deck acceleration (first span) against speed."""
+def plot_sweep(header: list[str], values, out_dir: Path, unit: str = "m/s", title: str = "",
+               against: str = "speed") -> Path:
+    """``sweep.png``: DAF and peak deck acceleration of each span against speed (``unit``), or
+    against the speed ratio c / (2 L f1) when ``against`` is ``"speed_ratio"``."""
     col = {name: i for i, name in enumerate(header)}
     factor = 3.6 if unit == "km/h" else 1.0
-    speed = values[:, col["speed"]] * factor
+    speed = values[:, col["speed_ratio"]] if against == "speed_ratio" else values[:, col["speed"]] * factor
     fig, (ax_d, ax_a) = _figure((7, 6), 2)
     spans = sorted({name.split("_")[0] for name in header if name.startswith("span") and name.endswith("_daf")},
                    key=lambda s: int(s[4:]))
@@ -174,7 +179,9 @@ def plot_sweep(header: list[str], values, out_dir: Path, unit: str = "m/s") -> P
                  label="EN 1990 A2 limit, ballasted track")
     ax_d.set_ylabel("DAF (midspan deflection)")
     ax_a.set_ylabel("peak deck acceleration (m/s²)")
-    ax_a.set_xlabel(f"speed ({unit})")
+    ax_a.set_xlabel("speed ratio c / (2 L f1), span 1" if against == "speed_ratio" else f"speed ({unit})")
+    if title:
+        ax_d.set_title(title, fontsize=10)
     for ax in (ax_d, ax_a):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
@@ -190,6 +197,8 @@ STUDY_AXES = {
     "midspan_displacement_min": ("midspan deflection, min (mm)", 1e3),
     "contact_force_min": ("contact force, min (kN)", 1e-3),
 }
+#: the values a quantity can take (SI): an interval band is drawn within them
+STUDY_BOUNDS = {"contact_unloading_max": (-np.inf, 1.0), "contact_force_min": (0.0, np.inf)}
 
 
 def plot_study(values: dict[str, np.ndarray], stats: dict, out_dir: Path, label: str) -> list[Path]:
@@ -211,6 +220,7 @@ def plot_study(values: dict[str, np.ndarray], stats: dict, out_dir: Path, label:
                 ax.axvline(s[key] * scale, color="k", linestyle=style, label=f"{key} {s[key] * scale:.4g}")
         ax.set_xlabel(title)
         ax.set_ylabel("samples")
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_title(f"{label}: {len(v)} samples", fontsize=9)
         ax.legend(fontsize=8)
         _layout(fig)
@@ -222,8 +232,10 @@ def plot_study(values: dict[str, np.ndarray], stats: dict, out_dir: Path, label:
         for ax, (name, v) in zip(axes, shown.items()):
             title, scale = STUDY_AXES.get(name, (name, 1.0))
             n, mean, half = running_mean(v, confidence)
+            low, high = STUDY_BOUNDS.get(name, (-np.inf, np.inf))
             ax.plot(n, mean * scale, color="tab:blue")
-            ax.fill_between(n, (mean - half) * scale, (mean + half) * scale, color="tab:blue", alpha=0.25,
+            ax.fill_between(n, np.clip(mean - half, low, high) * scale, np.clip(mean + half, low, high) * scale,
+                            color="tab:blue", alpha=0.25,
                             label=f"{100 * confidence:g} % interval of the mean")
             ax.set_ylabel(title, fontsize=8)
             ax.legend(fontsize=7)

@@ -35,20 +35,23 @@ def run(model: Model, solver: str | None = None, arch: str = "cpu",
     if solver == "direct" and model.stability is not None:
         raise SolverChoiceError(f"--solver direct is the implicit schemes' reference; scheme "
                          f"{model.settings.scheme!r} is explicit")
-    started = time.perf_counter()
     used_arch = None
     if solver == "cg":
         from . import runtime
         from .integrator import simulate
 
-        used_arch = runtime.init(arch)
+        used_arch = runtime.init(arch)  # Taichi's start-up is not the run's time
+        started = time.perf_counter()
         history = simulate(model.system, model.settings, model.probes, progress=progress)[0]
     else:
         from .direct import simulate_direct
 
+        started = time.perf_counter()
         history = simulate_direct(model.system, model.settings, model.probes, progress=progress)
     wall = time.perf_counter() - started
-    return Result(model=model, history=history, summary=summarize(model, history, wall, solver, used_arch))
+    # an explicit scheme solves no linear system: its summary says so instead of "cg"
+    label = "explicit" if model.stability is not None else solver
+    return Result(model=model, history=history, summary=summarize(model, history, wall, label, used_arch))
 
 
 #: bytes of one ``history.csv`` cell (``%.10g`` and its comma, at most)

@@ -195,12 +195,15 @@ MAX_TERMS = 1_000_000
 
 
 def _error(source: str, key: str, problem: str, overrides: dict[str, str] | None = None) -> ScenarioError:
+    """The one-line error about ``key``; the ``--set`` overrides in force are named, the one on
+    that key if there is one, else all of them (a speed set on the command line can put a
+    vehicle off the exit rail)."""
     where = source
     if overrides:
-        for set_key, value in overrides.items():
-            if key == set_key or key.startswith((set_key + ".", set_key + "[")):
-                where = f"{source} (with --set {set_key}={value})"
-                break
+        matching = [f"--set {k}={v}" for k, v in overrides.items()
+                    if key == k or key.startswith((k + ".", k + "[")) or k.startswith(key + ".")]
+        shown = matching or [f"--set {k}={v}" for k, v in overrides.items()]
+        where = f"{source} (with {' '.join(shown[:1] if matching else shown)})"
     return ScenarioError(f"{where}: {key}: {problem}")
 
 
@@ -303,8 +306,8 @@ class _Table:
         unknown = sorted(set(self.data) - self.used)
         if unknown:
             guess = difflib.get_close_matches(unknown[0], sorted(self.used), n=1)
-            hint = f"did you mean {guess[0]!r}? " if guess else ""
-            raise self.error(self.path(unknown[0]), f"unknown key; {hint}(allowed here: {', '.join(sorted(self.used))})")
+            hint = f"; did you mean {guess[0]!r}?" if guess else ""
+            raise self.error(self.path(unknown[0]), f"unknown key{hint} (allowed here: {', '.join(sorted(self.used))})")
 
 
 def _describe(value: Any) -> str:
@@ -456,10 +459,22 @@ def _parse_train(t: _Table) -> TrainSpec:
     return spec
 
 
+#: the keys each kind of irregularity takes (besides kind and scale)
+IRREGULARITY_KEYS = {"none": (), "sines": ("amplitudes", "wavelengths", "phases"),
+                     "psd": ("psd", "psd_file", "wavelength_min", "wavelength_max", "terms", "seed", "sample"),
+                     "file": ("path",)}
+
+
 def _parse_irregularity(t: _Table) -> IrregularitySpec:
     from .irregularity import PSD_MODELS
 
     kind = t.string("kind", "none", choices=IRREGULARITY_KINDS)
+    if t.path("kind") in t.overrides:
+        # --set irregularity.kind=… switches the profile: the file's keys of the other kinds
+        # are left behind, not refused (those set on the command line still are)
+        for name in list(t.data):
+            if name not in ("kind", "scale") + IRREGULARITY_KEYS[kind] and t.path(name) not in t.overrides:
+                t.used.add(name)
     scale = t.number("scale", 1.0, check=NON_NEGATIVE)
     if kind == "sines":
         a = t.numbers("amplitudes", min_length=1)

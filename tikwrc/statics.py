@@ -96,8 +96,13 @@ def initial_state(system: CoupledSystem, max_passes: int = 50) -> InitialState:
     else:
         raise StaticError("static contact status did not settle")
     delta = 1e-3 * system.beam.elem_length.min() / system.speed
-    v = (_static_solve(system, k, delta, in_contact, lifted_axle)
-         - _static_solve(system, k, -delta, in_contact, lifted_axle)) / (2.0 * delta)
+    # a central difference, unless an axle stands on a support (the static path has a kink
+    # there: rigid rail behind, bridge ahead): then the motion that led to t = 0, backwards
+    supports = np.concatenate([system.beam.span_starts, [system.beam.length]])
+    on_support = np.any(np.abs(system.axle_x0[:, None] - supports[None, :]) <= system.speed * delta)
+    ahead = 0.0 if on_support else delta
+    v = (_static_solve(system, k, ahead, in_contact, lifted_axle)
+         - _static_solve(system, k, -delta, in_contact, lifted_axle)) / (ahead + delta)
     v[:system.n_beam] = 0.0
     lift = _lift(system, u)
     v[lift != 0.0] = 0.0
