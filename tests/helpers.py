@@ -94,3 +94,23 @@ def assert_pcg_matches_direct(model: Model, tolerance: float) -> None:
     for name in ("displacement", "wheel_displacement", "wheel_force"):
         assert relative_difference(getattr(pcg, name), getattr(direct, name)) < tolerance, name
     assert pcg.first_separation_time == direct.first_separation_time
+
+
+def pool_workers(pid: int) -> list[int]:
+    """Pool worker processes of ``pid`` (spawned interpreters, not the resource tracker), from /proc."""
+    import os
+
+    found = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as handle:
+                parent = int(handle.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{entry}/cmdline", "rb") as handle:
+                cmdline = handle.read()
+        except OSError:
+            continue
+        if parent == pid and b"spawn_main" in cmdline:
+            found.append(int(entry))
+    return found

@@ -25,7 +25,7 @@ from tikwrc.scenario import load_scenario, scenario_from_dict
 from tikwrc.statistics import describe, proportion
 from tikwrc.tables import read_rows
 
-from helpers import SCENARIOS
+from helpers import SCENARIOS, pool_workers
 
 PATH = str((SCENARIOS / "fra_sprung_mass.toml").resolve())
 SHORT = ("solver.duration=1.0",)
@@ -197,24 +197,6 @@ def test_wheel_displacement_spread_converges_to_the_profile_std(tmp_path, vehicl
     assert stats["std"] == pytest.approx(math.sqrt(variance), rel=0.15)  # the interval is about ±10 %
 
 
-def _children(pid):
-    """Pool worker processes of ``pid`` (spawned interpreters, not the resource tracker)."""
-    found = []
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat") as handle:
-                parent = int(handle.read().rsplit(")", 1)[1].split()[1])
-            with open(f"/proc/{entry}/cmdline", "rb") as handle:
-                cmdline = handle.read()
-        except OSError:
-            continue
-        if parent == pid and b"spawn_main" in cmdline:
-            found.append(int(entry))
-    return found
-
-
 def _rows_in(path):
     return len(read_rows(path)[1]) if path.exists() else 0
 
@@ -258,7 +240,7 @@ def test_a_killed_worker_loses_only_its_unfinished_samples(reference_30, tmp_pat
     proc = subprocess.Popen(CLI + ARGS + ["--workers", "2", "--out", str(tmp_path)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
     _wait_for_rows(proc, tmp_path / "samples.csv", 2)
-    workers = _children(proc.pid)
+    workers = pool_workers(proc.pid)
     assert proc.poll() is None and workers, "no pool worker to kill"
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=240)

@@ -18,7 +18,7 @@ from tikwrc.model import build
 from tikwrc.montecarlo import Study, StudyError, run_study
 from tikwrc.scenario import load_scenario
 
-from helpers import SCENARIOS
+from helpers import SCENARIOS, pool_workers
 
 CLI = [sys.executable, "-c", "from tikwrc.cli import main; main()"]
 SHORT = ("solver.duration=1.0",)
@@ -171,23 +171,6 @@ def test_a_second_process_on_one_folder_is_refused_and_a_dead_holder_is_taken_ov
 # -- item 5: worker processes ------------------------------------------------------------------
 
 
-def _children(pid):
-    found = []
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat") as handle:
-                parent = int(handle.read().rsplit(")", 1)[1].split()[1])
-            with open(f"/proc/{entry}/cmdline", "rb") as handle:
-                cmdline = handle.read()
-        except OSError:
-            continue
-        if parent == pid and b"spawn_main" in cmdline:
-            found.append(int(entry))
-    return found
-
-
 def _alive(pid):
     try:
         with open(f"/proc/{pid}/stat") as handle:
@@ -213,8 +196,8 @@ def test_a_sweep_recovers_from_a_dead_worker(tmp_path):
     assert serial.exit_code == 0, serial.output
     proc = subprocess.Popen(CLI + SWEEP + ["--workers", "2", "--out", str(tmp_path / "pool")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    assert _wait(lambda: len(_children(proc.pid)) == 2 or proc.poll() is not None, 120)
-    os.kill(_children(proc.pid)[0], signal.SIGKILL)
+    assert _wait(lambda: len(pool_workers(proc.pid)) == 2 or proc.poll() is not None, 120)
+    os.kill(pool_workers(proc.pid)[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err.decode()[-2000:]
     assert "worker process died" in err.decode()
@@ -225,8 +208,8 @@ def test_pool_workers_die_with_their_parent(tmp_path):
     args = ["montecarlo", str(SCENARIOS / "fra_sprung_mass.toml"), "--samples", "200", "--workers", "2",
             "--batch", "1", "--no-plots", "--out", str(tmp_path), *(f"--set={o}" for o in SHORT)]
     proc = subprocess.Popen(CLI + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    assert _wait(lambda: len(_children(proc.pid)) == 2, 120), "the pool did not start"
-    workers = _children(proc.pid)
+    assert _wait(lambda: len(pool_workers(proc.pid)) == 2, 120), "the pool did not start"
+    workers = pool_workers(proc.pid)
     proc.kill()
     proc.wait()
     assert _wait(lambda: not any(_alive(w) for w in workers), 10), "pool workers outlived their parent"

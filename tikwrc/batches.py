@@ -90,6 +90,24 @@ def differences(old: dict[str, Any], new: dict[str, Any], limit: int = 3) -> str
     return "; ".join(shown) + more
 
 
+def check_resume(plan_path: Path, csv_path: Path, identity: dict[str, Any], plan_keys: Sequence[str],
+                 belongs: str, error: type[TikwrcError]) -> None:
+    """Refuse to resume ``csv_path`` unless the plan file beside it (``study.json``,
+    ``sweep.json``) records this ``identity``: its ``plan_keys`` and its resolved scenario.
+    ``belongs`` completes "csv_path … (what differs)", e.g. "belongs to a different study"."""
+    if not plan_path.exists():
+        raise error(f"--resume: {csv_path} has no {plan_path.name} beside it; use another --out")
+    try:
+        old = json.loads(plan_path.read_text(encoding="utf-8"))
+        recorded = {**{key: old[key] for key in plan_keys}, **{f"scenario.{k}": v for k, v in old["resolved"].items()}}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        raise error(f"--resume: {plan_path} is not a {plan_path.name} this version of tikwrc wrote; use another "
+                    f"--out") from None
+    if old.get("digest") != digest(identity):
+        raise error(f"--resume: {csv_path} {belongs} ({differences(recorded, identity)}); use another --out or "
+                    f"drop --resume")
+
+
 def _short(value: Any) -> str:
     text = json.dumps(value) if not isinstance(value, str) else value
     return text if len(text) <= 40 else text[:37] + "..."

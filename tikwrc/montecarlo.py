@@ -28,16 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .batches import (
-    CHECK,
-    differences,
-    digest,
-    read_checked_rows,
-    run_in_pool,
-    scenario_identity,
-    warn_dropped,
-    with_check,
-)
+from .batches import (CHECK, check_resume, digest, read_checked_rows, run_in_pool, scenario_identity, warn_dropped,
+                      with_check)
 from .errors import DivergedError, TikwrcError
 from .files import atomic_write_text
 from .outdir import output_folder
@@ -233,17 +225,7 @@ def _resumed_rows(study: Study, out_dir: Path, header: tuple[str, ...]) -> dict[
     csv_path, plan_path = out_dir / "samples.csv", out_dir / "study.json"
     if not csv_path.exists():
         return {}
-    if not plan_path.exists():
-        raise StudyError(f"--resume: {csv_path} has no study.json beside it; use another --out")
-    try:
-        old = json.loads(plan_path.read_text(encoding="utf-8"))
-        old_identity = {"seed": old["seed"], **{f"scenario.{k}": v for k, v in old["resolved"].items()}}
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        raise StudyError(f"--resume: {plan_path} is not a study.json this version of tikwrc wrote; use "
-                         f"another --out") from None
-    if old.get("digest") != study.digest:
-        raise StudyError(f"--resume: {csv_path} belongs to a different study ({differences(old_identity, study.identity())}); "
-                         f"use another --out or drop --resume")
+    check_resume(plan_path, csv_path, study.identity(), ("seed",), "belongs to a different study", StudyError)
     back = read_checked_rows(csv_path, study.digest, header)
     dropped = list(back.dropped)
     by_sample: dict[int, list[list[str]]] = {}

@@ -20,16 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .batches import (
-    CHECK,
-    differences,
-    digest,
-    read_checked_rows,
-    run_in_pool,
-    scenario_identity,
-    warn_dropped,
-    with_check,
-)
+from .batches import (CHECK, check_resume, digest, read_checked_rows, run_in_pool, scenario_identity, warn_dropped,
+                      with_check)
 from .errors import DivergedError, TikwrcError
 from .files import atomic_write_text
 from .outdir import output_folder
@@ -143,17 +135,7 @@ def _run_task(task: tuple[int, str, tuple[str, ...], float, str, str]) -> tuple[
 def _resumed_rows(plan: SweepPlan, csv_path: Path, plan_path: Path, header: tuple[str, ...]) -> dict[int, dict]:
     """The rows of an earlier run of ``plan`` that pass every check, by speed index; a bad row is
     dropped with a warning (its speed runs again); a different sweep is refused."""
-    if not plan_path.exists():
-        raise SweepError(f"--resume: {csv_path} has no sweep.json beside it; use another --out")
-    try:
-        old = json.loads(plan_path.read_text(encoding="utf-8"))
-        old_identity = {"speeds": old["speeds"], **{f"scenario.{k}": v for k, v in old["resolved"].items()}}
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        raise SweepError(f"--resume: {plan_path} is not a sweep.json this version of tikwrc wrote; use another "
-                         f"--out") from None
-    if old.get("digest") != plan.digest:
-        raise SweepError(f"--resume: {csv_path} was written by a different sweep "
-                         f"({differences(old_identity, plan.identity())}); use another --out or drop --resume")
+    check_resume(plan_path, csv_path, plan.identity(), ("speeds",), "was written by a different sweep", SweepError)
     back = read_checked_rows(csv_path, plan.digest, header)
     dropped = list(back.dropped)
     rows: dict[int, dict] = {}
