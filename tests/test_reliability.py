@@ -355,9 +355,9 @@ def test_a_run_too_large_for_the_machine_is_refused_by_validate():
                                        "solver.duration=100"])
     assert result.exit_code == 2 and result.output.count("\n") == 1
     assert "solver.dt: the run needs 1,000,000,000 steps, 83 DOFs, about" in result.output
-    assert "GB available; raise solver.dt" in result.output
+    assert "GB of memory available; raise solver.dt" in result.output
     ok = CliRunner().invoke(main, ["validate", "freight_viaduct"])
-    assert "size: 62,328 steps, 3,920 DOFs, about" in ok.output
+    assert "size: 62,328 steps, 3,920 DOFs, about" in ok.output and "of histories in memory" in ok.output
 
 
 def test_the_size_estimate_bounds_what_a_run_holds():
@@ -636,3 +636,30 @@ def test_plots_have_titles_and_whole_counts(tmp_path):
     assert np.allclose(ticks, np.round(ticks))
     band = figures["running_mean.png"].axes[0].collections[0].get_paths()[0].vertices[:, 1]
     assert band.max() <= 1.0 + 1e-12
+
+
+def test_histories_stream_to_disk_and_give_the_same_outputs(tmp_path, monkeypatch):
+    """Item 8: a history over the threshold is spooled block by block to memory-mapped files that
+    are unlinked at once (nothing left behind, even by kill -9); its outputs equal the in-memory
+    run's to the byte."""
+    import numpy as np
+
+    import tikwrc.recording
+    from tikwrc.recording import HistorySpool
+    from tikwrc.runner import run
+
+    model = build(load_scenario(SCENARIOS / "bouncing_wheel.toml", []))
+    memory = CliRunner().invoke(main, ["run", "bouncing_wheel", "--no-plots", "--out", str(tmp_path / "memory")])
+    monkeypatch.setattr(tikwrc.recording, "SPOOL_THRESHOLD", 0)
+    spool = HistorySpool(model.probes, 10, 2, folder=str(tmp_path))
+    assert spool.spooled and isinstance(spool.arrays[0]["displacement"], np.memmap)
+    assert not list(tmp_path.glob(".tikwrc-history-*"))  # mapped, then unlinked
+    history = run(model, spool_folder=str(tmp_path)).history
+    assert isinstance(history.displacement.base, np.memmap) or isinstance(history.displacement, np.memmap)
+    disk = CliRunner().invoke(main, ["run", "bouncing_wheel", "--no-plots", "--out", str(tmp_path / "disk")])
+    assert memory.exit_code == 0 and disk.exit_code == 0, disk.output
+    assert (tmp_path / "disk" / "history.csv").read_bytes() == (tmp_path / "memory" / "history.csv").read_bytes()
+    drop = ("wall_time",)
+    one, two = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("memory", "disk"))
+    assert {k: v for k, v in one.items() if k not in drop} == {k: v for k, v in two.items() if k not in drop}
+    assert not list((tmp_path / "disk").glob(".tikwrc-history-*"))

@@ -141,7 +141,7 @@ def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: s
     with output_folder(out_dir, expected_output_bytes(model, plots=not no_plots)):
         progress = _LazyProgress(f"{model.scenario.name[:40]}")
         try:
-            result = run_model(model, solver=solver, arch=arch, progress=progress)
+            result = run_model(model, solver=solver, arch=arch, progress=progress, spool_folder=str(out_dir))
         finally:
             progress.close()
         written = write_outputs(result, out_dir, plots=not no_plots)

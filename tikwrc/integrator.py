@@ -21,7 +21,7 @@ from . import layout as L
 from .guards import EquilibriumCheck, response_bound
 from .irregularity import GridProfile, Profile, SineProfile
 from .modal import ModalBridge
-from .recording import History, Probes, Recorder, stack_history
+from .recording import History, HistorySpool, Probes, Recorder, stack_history
 from .statics import InitialState, initial_state
 from .system import CoupledSystem, preconditioner_blocks
 from .threads import pinned
@@ -287,12 +287,15 @@ def _initial_row(system: CoupledSystem, probes: Probes, state: InitialState) -> 
 def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
              profiles: Sequence[Profile] | None = None,
              progress: ProgressCallback | None = None,
-             target_chunk_seconds: float = 0.5, parallel_samples: bool = False) -> list[History]:
+             target_chunk_seconds: float = 0.5, parallel_samples: bool = False,
+             spool_folder: str | None = None) -> list[History]:
     """Run the crossing with the Taichi PCG solver; one :class:`History` per rail profile.
 
     ``profiles`` defaults to the system's own. ``parallel_samples`` runs each sample of the
     batch on a thread of its own (see :func:`tikwrc.kernel.advance`). Ctrl-C between chunks
-    stops the run and returns what was finished, marked ``interrupted``.
+    stops the run and returns what was finished, marked ``interrupted``. Histories larger than
+    :data:`tikwrc.recording.SPOOL_THRESHOLD` are kept on disk in ``spool_folder`` (see
+    :class:`~tikwrc.recording.HistorySpool`), block by block as the kernels advance.
     """
     import taichi as ti
 
@@ -317,7 +320,9 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
         device[name] = dev
     args = [device[name] for name in ARRAY_NAMES]
 
-    parts = [[_initial_row(s, probes, st)] for s, st in zip(systems, states)]
+    spool = HistorySpool(probes, total + 1, len(profiles), folder=spool_folder)
+    for i, (s_i, st) in enumerate(zip(systems, states)):
+        spool.put(i, 0, _initial_row(s_i, probes, st))
     bound = response_bound(system, profiles, total * settings.dt)
     equilibrium = EquilibriumCheck(system, settings.scheme, settings.newmark.alpha)
     residuals: list[list[float]] = [[] for _ in profiles]
@@ -337,13 +342,13 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
             times = (done + 1 + np.arange(chunk)) * settings.dt
             found = []
             for i in range(len(profiles)):
-                parts[i].append(_unpack_chunk(rows[i], len(probes.x), len(probes.wheels)))
-                found.append(bound.violation(parts[i][-1], times))
+                block = _unpack_chunk(rows[i], len(probes.x), len(probes.wheels))
+                spool.put(i, done + 1, block)
+                found.append(bound.violation(block, times))
             if any(found):
                 # the run ends at the first step beyond the bound (every sample of the batch)
                 cut = min(f[0] for f in found if f) + 1
                 for i in range(len(profiles)):
-                    parts[i][-1] = {k: v[:cut] for k, v in parts[i][-1].items()}
                     diverged[i] = found[i][1] if found[i] else None
                 done += cut
                 _log.warning("diverged after %d of %d steps: %s", done, total, next(d for d in diverged if d))
@@ -366,7 +371,7 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     t = np.arange(done + 1) * settings.dt
     histories = []
     for i in range(len(profiles)):
-        merged = {k: np.concatenate([p[k] for p in parts[i]]) for k in parts[i][0]}
+        merged = spool.fields(i, done + 1)
         sep = float(first_sep[i]) if first_sep[i] >= 0.0 else None
         history = stack_history(t, probes, merged, sep, interrupted, chunks=tuple(timings), diverged=diverged[i])
         histories.append(dataclasses.replace(history, equilibrium_residual_max=max(residuals[i], default=None)))

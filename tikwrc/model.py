@@ -31,7 +31,7 @@ from .irregularity import (
 )
 from .modal import ModalBridge, ModalError, modal_bridge
 from .recording import Probes, default_probes
-from .runsize import MAX_STEPS, RunSize, available_memory, estimate, format_bytes
+from .runsize import MAX_STEPS, RunSize, available_memory, estimate, format_bytes, free_disk
 from .scenario import EXPLICIT_SCHEMES, Scenario, VehicleSpec
 from .stability import StabilityLimit
 from .system import CoupledSystem, couple
@@ -350,12 +350,16 @@ def check_size(scenario: Scenario, system: CoupledSystem, steps: int, batch: int
                                           f"shorten solver.duration (check speed: {scenario.speed:g} m/s)")
     size = estimate(system.n_dof, system.n_beam, system.n_axles, len(system.beam.span_lengths) + len(scenario.output.probes),
                     len(scenario.output.wheels), steps, batch=batch, modal=scenario.bridge.model == "modal")
-    available = available_memory()
-    if available is not None and size.total_bytes > available:
-        key = "solver.dt" if size.history_bytes >= size.array_bytes else "bridge.elements_per_span"
+    available, free = available_memory(), free_disk()
+    advice = ("raise solver.dt, shorten solver.duration, record fewer probes (output.probes, output.wheels) "
+              "or use fewer elements")
+    if available is not None and size.memory_bytes > available:
+        key = "bridge.elements_per_span" if 2 * size.array_bytes > size.memory_bytes else "solver.dt"
         raise scenario.error(key, f"the run needs {size.describe()}, but this machine has "
-                                  f"{format_bytes(available)} available; raise solver.dt, shorten solver.duration, "
-                                  f"record fewer probes (output.probes, output.wheels) or use fewer elements")
+                                  f"{format_bytes(available)} of memory available; {advice}")
+    if free is not None and size.disk_bytes > free:
+        raise scenario.error("solver.dt", f"the run needs {size.describe()}, but the temporary folder has "
+                                          f"{format_bytes(free)} free; {advice}")
     return size
 
 

@@ -123,3 +123,59 @@ def stack_history(t: np.ndarray, probes: Probes, rows: dict[str, np.ndarray], fi
     return History(t=np.asarray(t, dtype=float), probes=probes, first_separation_time=first_separation,
                    interrupted=interrupted, chunks=tuple(chunks), diverged=diverged,
                    **{k: np.asarray(v) for k, v in rows.items()})
+
+
+#: a history smaller than this (bytes, all samples) stays in memory; a larger one is spooled
+SPOOL_THRESHOLD = 64 * 1024 * 1024
+
+
+def history_fields(n_probes: int, n_wheels: int) -> dict[str, tuple[tuple[int, ...], type]]:
+    """Each field of a :class:`History` row: its shape after the time axis and its dtype."""
+    f8, i8 = np.float64, np.int64
+    return {"displacement": ((n_probes,), f8), "acceleration": ((n_probes,), f8),
+            "wheel_displacement": ((n_wheels,), f8), "wheel_acceleration": ((n_wheels,), f8),
+            "wheel_force": ((n_wheels,), f8), "force_min": ((), f8), "force_max": ((), f8),
+            "separated": ((), i8), "cg_iterations": ((), i8), "contact_passes": ((), i8),
+            "unsettled": ((), np.bool_), "cg_unconverged": ((), np.bool_), "unloading": ((), f8)}
+
+
+def history_row_bytes(n_probes: int, n_wheels: int) -> int:
+    """Bytes of one time step of one sample's history."""
+    return sum(int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
+               for shape, dtype in history_fields(n_probes, n_wheels).values())
+
+
+class HistorySpool:
+    """The histories of a batch, filled block by block as the kernels advance: in memory when
+    small, else in memory-mapped files in ``folder`` (default: the system's temporary folder)
+    that are unlinked as soon as they are mapped, so a run's histories take disk, not memory,
+    and nothing is left behind whatever ends the process."""
+
+    def __init__(self, probes: Probes, rows: int, samples: int, folder: str | None = None,
+                 threshold: int | None = None):
+        import tempfile
+
+        threshold = SPOOL_THRESHOLD if threshold is None else threshold
+        fields = history_fields(len(probes.x), len(probes.wheels))
+        self.spooled = rows * samples * history_row_bytes(len(probes.x), len(probes.wheels)) > threshold
+        self.arrays: list[dict[str, np.ndarray]] = []
+        for _ in range(samples):
+            arrays = {}
+            for name, (shape, dtype) in fields.items():
+                if self.spooled:
+                    with tempfile.NamedTemporaryFile(dir=folder, prefix=f".tikwrc-history-{name}.") as handle:
+                        arrays[name] = np.lib.format.open_memmap(handle.name, mode="w+", dtype=dtype,
+                                                                 shape=(rows,) + shape)
+                else:
+                    arrays[name] = np.zeros((rows,) + shape, dtype=dtype)
+            self.arrays.append(arrays)
+
+    def put(self, sample: int, start: int, block: dict[str, np.ndarray]) -> None:
+        """Store ``block`` (fields with a leading time axis) at rows ``start`` … of ``sample``."""
+        for name, values in block.items():
+            values = np.asarray(values)
+            self.arrays[sample][name][start:start + len(values)] = values
+
+    def fields(self, sample: int, rows: int) -> dict[str, np.ndarray]:
+        """The first ``rows`` rows of each field of ``sample``."""
+        return {name: values[:rows] for name, values in self.arrays[sample].items()}

@@ -8,7 +8,6 @@ reported beside it. Files are written atomically (a temporary file renamed into 
 
 from __future__ import annotations
 
-import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .files import atomic_write_text
+from .files import atomic_write, atomic_write_text
 from .model import Model
 from .recording import History
 from .statics import quasi_static_extremes
@@ -204,8 +203,8 @@ def response_warnings(model: Model, history: History, static_deflection: float) 
             f"is far beyond the linear range of the model"]
 
 
-def history_table(history: History) -> tuple[list[str], np.ndarray]:
-    """Column names and values of ``history.csv`` (SI units)."""
+def history_columns(history: History) -> tuple[list[str], list[np.ndarray]]:
+    """Column names and columns (views, not copies) of ``history.csv`` (SI units)."""
     names = ["t"]
     cols = [history.t]
     for j, label in enumerate(history.probes.labels):
@@ -214,19 +213,36 @@ def history_table(history: History) -> tuple[list[str], np.ndarray]:
     for j, w in enumerate(history.probes.wheels):
         names += [f"wheel{w}_displacement", f"wheel{w}_acceleration", f"wheel{w}_contact_force"]
         cols += [history.wheel_displacement[:, j], history.wheel_acceleration[:, j], history.wheel_force[:, j]]
+    return names, cols
+
+
+def history_table(history: History) -> tuple[list[str], np.ndarray]:
+    """Column names and values of ``history.csv`` (SI units), as one array."""
+    names, cols = history_columns(history)
     return names, np.column_stack(cols)
+
+
+#: rows of history.csv formatted at a time (a history on disk is never read whole)
+CSV_BLOCK_ROWS = 20000
 
 
 def write_history_csv(history: History, path: Path, every: int = 1) -> None:
     """``history.csv``: a ``t`` column, then each probe's and each recorded wheel's columns;
-    every ``every``-th step from t = 0, and the last step."""
-    names, values = history_table(history)
-    if every > 1:
-        kept = np.unique(np.concatenate([np.arange(0, len(values), every), [len(values) - 1]]))
-        values = values[kept]
-    buffer = io.StringIO()
-    np.savetxt(buffer, values, fmt="%.10g", delimiter=",", header=",".join(names), comments="")
-    atomic_write_text(path, buffer.getvalue())
+    every ``every``-th step from t = 0, and the last step. Written block by block."""
+    names, cols = history_columns(history)
+    n = len(history.t)
+    kept = np.unique(np.concatenate([np.arange(0, n, every), [n - 1]])) if every > 1 else None
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w", encoding="utf-8", newline="") as handle:
+            handle.write(",".join(names) + "\n")
+            rows = np.arange(n) if kept is None else kept
+            for start in range(0, len(rows), CSV_BLOCK_ROWS):
+                index = rows[start:start + CSV_BLOCK_ROWS]
+                block = np.column_stack([np.asarray(c[index]) for c in cols])
+                np.savetxt(handle, block, fmt="%.10g", delimiter=",")
+
+    atomic_write(path, write)
 
 
 def write_summary(summary: dict, path: Path) -> None:

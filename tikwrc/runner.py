@@ -24,10 +24,11 @@ class SolverChoiceError(TikwrcError, ValueError):
 
 @pinned
 def run(model: Model, solver: str | None = None, arch: str = "cpu",
-        progress: ProgressCallback | None = None) -> Result:
+        progress: ProgressCallback | None = None, spool_folder: str | None = None) -> Result:
     """Run ``model`` with the Taichi PCG solver (``cg``) or the scipy reference (``direct``).
 
-    ``solver`` defaults to the scenario's ``solver.linear_solver``.
+    ``solver`` defaults to the scenario's ``solver.linear_solver``; a large history is spooled to
+    ``spool_folder`` (default: the temporary folder; see :class:`tikwrc.recording.HistorySpool`).
     """
     solver = solver or model.scenario.solver.linear_solver
     if solver not in SOLVERS:
@@ -42,7 +43,8 @@ def run(model: Model, solver: str | None = None, arch: str = "cpu",
 
         used_arch = runtime.init(arch)  # Taichi's start-up is not the run's time
         started = time.perf_counter()
-        history = simulate(model.system, model.settings, model.probes, progress=progress)[0]
+        history = simulate(model.system, model.settings, model.probes, progress=progress,
+                           spool_folder=spool_folder)[0]
     else:
         from .direct import simulate_direct
 
@@ -64,7 +66,9 @@ def expected_output_bytes(model: Model, plots: bool = True) -> int:
     """An upper estimate of what :func:`write_outputs` writes for ``model`` (bytes)."""
     probes = model.probes
     columns = 1 + 2 * len(probes.x) + 3 * len(probes.wheels)
-    return (model.settings.steps // model.scenario.output.every + 2) * columns * CSV_CELL_BYTES + (PLOTS_BYTES if plots else 100_000)
+    csv = (model.settings.steps // model.scenario.output.every + 2) * columns * CSV_CELL_BYTES
+    spool = model.size.disk_bytes if model.size is not None else 0
+    return csv + spool + (PLOTS_BYTES if plots else 100_000)
 
 
 def write_outputs(result: Result, out_dir: Path, plots: bool = True) -> list[Path]:

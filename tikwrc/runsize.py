@@ -16,21 +16,31 @@ CHUNK_CAPACITY = 20000
 
 @dataclass(frozen=True)
 class RunSize:
-    """Steps, DOFs and bytes of one run (``batch`` samples advanced together)."""
+    """Steps, DOFs and bytes of one run (``batch`` samples advanced together): the histories
+    (on disk when spooled, see :class:`tikwrc.recording.HistorySpool`), the solver's arrays and
+    the post-processing's working copies (in memory)."""
 
     steps: int
     dofs: int
     batch: int
     history_bytes: int
     array_bytes: int
+    post_bytes: int
+    spooled: bool
 
     @property
-    def total_bytes(self) -> int:
-        return self.history_bytes + self.array_bytes
+    def memory_bytes(self) -> int:
+        return self.array_bytes + self.post_bytes + (0 if self.spooled else self.history_bytes)
+
+    @property
+    def disk_bytes(self) -> int:
+        return self.history_bytes if self.spooled else 0
 
     def describe(self) -> str:
-        return (f"{self.steps:,} steps, {self.dofs:,} DOFs, about {format_bytes(self.total_bytes)} of memory "
-                f"({format_bytes(self.history_bytes)} of histories, {format_bytes(self.array_bytes)} of solver arrays)")
+        where = "on disk" if self.spooled else "in memory"
+        return (f"{self.steps:,} steps, {self.dofs:,} DOFs, about {format_bytes(self.memory_bytes)} of memory "
+                f"({format_bytes(self.array_bytes)} of solver arrays, {format_bytes(self.post_bytes)} of "
+                f"post-processing) and {format_bytes(self.history_bytes)} of histories {where}")
 
 
 def format_bytes(count: float) -> str:
@@ -43,19 +53,32 @@ def format_bytes(count: float) -> str:
 
 def estimate(n_dof: int, n_bridge_dof: int, n_axles: int, n_probes: int, n_wheels: int, steps: int,
              batch: int = 1, modal: bool = False) -> RunSize:
-    """The memory a run holds at its peak: every history row twice (the chunks and the merged
-    arrays), the kernels' vectors, bands, factors and history buffer, per sample of the batch."""
+    """What a run holds at its peak: its histories (spooled to disk when large), the kernels'
+    vectors, bands, factors and history buffer, and the summary's filtered copies of the probes."""
+    from .recording import SPOOL_THRESHOLD, history_row_bytes
+
     channels = L.history_channels(n_probes, n_wheels)
     rows = steps + 1
-    # the chunks and their concatenation, plus the post-processing's filtered copies of the probes
-    history = batch * rows * 8 * (2 * channels + 3 * n_probes)
+    history = batch * rows * history_row_bytes(n_probes, n_wheels)
+    post = rows * 8 * (4 * n_probes + 4)
     per_sample = 8 * (len(L.VECTORS) * n_dof + 9 * (n_bridge_dof + 3) + min(steps, CHUNK_CAPACITY) * channels
                       + n_axles * (L.N_AXW + L.N_AXS))
     if modal:
         per_sample += 8 * n_axles * n_bridge_dof
     shared = 8 * 16 * (n_bridge_dof + 3)
     return RunSize(steps=steps, dofs=n_dof, batch=batch, history_bytes=history,
-                   array_bytes=batch * per_sample + shared)
+                   array_bytes=batch * per_sample + shared, post_bytes=post, spooled=history > SPOOL_THRESHOLD)
+
+
+def free_disk(folder: str | None = None) -> int | None:
+    """Free bytes in ``folder`` (default: the temporary folder the histories spool to)."""
+    import shutil
+    import tempfile
+
+    try:
+        return int(shutil.disk_usage(folder or tempfile.gettempdir()).free)
+    except OSError:
+        return None
 
 
 def available_memory() -> int | None:
