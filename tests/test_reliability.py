@@ -663,3 +663,20 @@ def test_histories_stream_to_disk_and_give_the_same_outputs(tmp_path, monkeypatc
     one, two = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("memory", "disk"))
     assert {k: v for k, v in one.items() if k not in drop} == {k: v for k, v in two.items() if k not in drop}
     assert not list((tmp_path / "disk").glob(".tikwrc-history-*"))
+
+
+def test_a_disk_that_fills_while_writing_is_one_line(tmp_path, monkeypatch):
+    """The free-space check passed, then the disk filled (simulated ENOSPC on history.csv)."""
+    import errno
+
+    import tikwrc.results
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(tikwrc.results, "write_history_csv", full)
+    monkeypatch.setattr("tikwrc.runner.write_history_csv", full)
+    result = CliRunner().invoke(main, ["run", "sprung_mass", "--no-plots", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and result.output.count("\n") == 1
+    assert "writing the outputs failed (No space left on device); summary.json written" in result.output
+    assert json.loads((tmp_path / "summary.json").read_text())["steps"] == 200

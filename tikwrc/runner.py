@@ -7,7 +7,7 @@ import logging
 import time
 from pathlib import Path
 
-from .errors import TikwrcError
+from .errors import OutputError, TikwrcError
 from .integrator import ProgressCallback
 from .model import Model
 from .results import Result, summarize, write_history_csv, write_summary
@@ -74,12 +74,17 @@ def expected_output_bytes(model: Model, plots: bool = True) -> int:
 def write_outputs(result: Result, out_dir: Path, plots: bool = True) -> list[Path]:
     """Write ``summary.json``, ``history.csv`` and the PNG plots into ``out_dir``."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     written = [out_dir / "summary.json", out_dir / "history.csv"]
-    write_summary(result.summary, written[0])
-    write_history_csv(result.history, written[1], result.model.scenario.output.every)
-    if plots:
-        from .plotting import plot_history
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_summary(result.summary, written[0])  # the smallest first: it survives a disk that fills
+        write_history_csv(result.history, written[1], result.model.scenario.output.every)
+        if plots:
+            from .plotting import plot_history
 
-        written += plot_history(result, out_dir)
+            written += plot_history(result, out_dir)
+    except OSError as err:
+        kept = [p.name for p in written if p.exists()]
+        raise OutputError(f"{out_dir}: writing the outputs failed ({err.strerror or err}); "
+                          f"{', '.join(kept) if kept else 'nothing'} written") from None
     return written
