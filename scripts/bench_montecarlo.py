@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from tikwrc import runtime
-from tikwrc.cli import resolve_scenario
+from tikwrc.scenario import resolve_scenario
 from tikwrc.model import build
 from tikwrc.montecarlo import Study, run_study
 from tikwrc.scenario import load_scenario

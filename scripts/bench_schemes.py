@@ -47,7 +47,7 @@ SHORT_RUN = 5  # steps of the run that measures a run's fixed cost
 
 
 def sprung_mass_table() -> dict:
-    from tikwrc.cli import shipped_scenarios
+    from tikwrc.scenario import shipped_scenarios
     import tomllib
 
     with open(shipped_scenarios()["sprung_mass"], "rb") as handle:

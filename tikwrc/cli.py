@@ -11,7 +11,6 @@ import json
 import logging
 import sys
 import time
-from importlib import resources
 from pathlib import Path
 
 import click
@@ -19,33 +18,10 @@ import numpy as np
 
 from . import __version__
 from .errors import TikwrcError
-from .scenario import ScenarioError, load_scenario
+from .scenario import ScenarioError, load_scenario, resolve_scenario, shipped_scenarios
 
-SHIPPED = "tikwrc.scenarios"
 #: the fewest modes ``tikwrc modes`` shows of an FE bridge
 MODES_AT_LEAST = 6
-
-
-def shipped_scenarios() -> dict[str, Path]:
-    """Shipped scenario files by name (file stem): installed with the package, or, when running
-    from a source checkout, its ``scenarios/`` folder."""
-    try:
-        folder = Path(str(resources.files(SHIPPED)))
-    except ModuleNotFoundError:
-        folder = Path(__file__).resolve().parents[1] / "scenarios"
-    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
-
-
-def resolve_scenario(text: str) -> Path:
-    """A scenario path, or the name of a shipped scenario."""
-    path = Path(text)
-    if path.exists():
-        return path
-    shipped = shipped_scenarios()
-    if text in shipped:
-        return shipped[text]
-    names = ", ".join(shipped) or "none installed"
-    raise ScenarioError(f"{text}: no such file, nor a shipped scenario (shipped: {names})")
 
 
 class _LazyProgress:

@@ -156,6 +156,11 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
     return actual
 
 
+def requested_arch() -> str | None:
+    """The ``arch`` :func:`init` was called with (cpu, gpu, cuda, vulkan), or None before it."""
+    return _state.get("requested")
+
+
 def current_arch() -> str | None:
     """The backend in use, or None before :func:`init`."""
     return _state.get("arch")

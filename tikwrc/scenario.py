@@ -658,9 +658,37 @@ def _list_item(node: list, part: str, key: str, where: str) -> Any:
     return node[_list_index(node, part, key, where)]
 
 
+SHIPPED = "tikwrc.scenarios"
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """Shipped scenario files by name (file stem): installed with the package, or, when running
+    from a source checkout, its ``scenarios/`` folder."""
+    from importlib import resources
+
+    try:
+        folder = Path(str(resources.files(SHIPPED)))
+    except ModuleNotFoundError:
+        folder = Path(__file__).resolve().parents[1] / "scenarios"
+    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+
+
+def resolve_scenario(text: str | Path) -> Path:
+    """A scenario path, or the name of a shipped scenario (``sprung_mass``)."""
+    path = Path(text)
+    if path.exists():
+        return path
+    shipped = shipped_scenarios()
+    if str(text) in shipped:
+        return shipped[str(text)]
+    names = ", ".join(shipped) or "none installed"
+    raise ScenarioError(f"{text}: no such file, nor a shipped scenario (shipped: {names})")
+
+
 def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
-    """Read and validate a TOML scenario file, applying ``--set`` overrides first."""
-    path = Path(path)
+    """Read and validate a TOML scenario file (or a shipped scenario by name), applying
+    ``--set`` overrides first."""
+    path = resolve_scenario(path)
     source = str(path)
     try:
         text = path.read_text(encoding="utf-8")
