@@ -1,5 +1,6 @@
 """Statistics of a Monte Carlo study: moments and percentiles with bootstrap confidence
-intervals, and a proportion (the probability of separation) with its exact interval.
+intervals, and a proportion (the probability of separation) with its exact interval, both
+from scipy.stats.
 
 Percentiles are numpy's default (linear interpolation between order statistics); the standard
 deviation is the sample one (ddof = 1). Intervals of the mean, standard deviation and
@@ -18,8 +19,6 @@ import numpy as np
 PERCENTILES = (5, 50, 95, 99)
 CONFIDENCE = 0.95
 RESAMPLES = 2000
-#: resamples held in memory at once (each is a copy of the sample)
-_BLOCK_ELEMENTS = 4_000_000
 
 
 def _statistics(values: np.ndarray) -> np.ndarray:
@@ -35,9 +34,12 @@ def describe(values: np.ndarray, confidence: float = CONFIDENCE, resamples: int 
              seed: int | Sequence[int] = 0) -> dict:
     """Count, mean, std, p5/p50/p95/p99 of the finite ``values``, each with ``<name>_ci``.
 
-    The intervals come from ``resamples`` bootstrap resamples (rows drawn with replacement),
-    seeded by ``seed``. A quantity with no finite value has a count of 0 and nothing else.
+    The intervals are ``scipy.stats.bootstrap``'s percentile intervals over ``resamples``
+    resamples (rows drawn with replacement, all statistics from the same resamples), seeded by
+    ``seed``. A quantity with no finite value has a count of 0 and nothing else.
     """
+    from scipy.stats import bootstrap
+
     values = np.asarray(values, dtype=float)
     values = values[np.isfinite(values)]
     n = len(values)
@@ -46,34 +48,35 @@ def describe(values: np.ndarray, confidence: float = CONFIDENCE, resamples: int 
         return out
     names = ["mean", "std"] + [f"p{p}" for p in PERCENTILES]
     point = _statistics(values[None, :])[:, 0]
-    rng = np.random.default_rng(np.random.SeedSequence(seed))
-    per_block = max(1, _BLOCK_ELEMENTS // n)
-    boot = []
-    left = resamples
-    while left > 0:
-        take = min(per_block, left)
-        boot.append(_statistics(values[rng.integers(0, n, size=(take, n))]))
-        left -= take
-    boot = np.hstack(boot)
-    tail = 0.5 * (1.0 - confidence)
-    for name, value, draws in zip(names, point, boot):
+    if n == 1:  # every resample is the one value: no spread, no standard deviation
+        low = high = point
+    else:
+        def statistic(sample: np.ndarray, axis: int = -1) -> np.ndarray:
+            sample = np.moveaxis(sample, axis, -1)
+            return _statistics(sample.reshape(-1, n)).reshape((len(names),) + sample.shape[:-1])
+
+        result = bootstrap((values,), statistic, n_resamples=resamples, confidence_level=confidence,
+                           method="percentile", vectorized=True,
+                           rng=np.random.default_rng(np.random.SeedSequence(seed)))
+        low, high = result.confidence_interval
+    for j, name in enumerate(names):
+        value = point[j]
         out[name] = None if math.isnan(value) else float(value)
-        finite = draws[np.isfinite(draws)]
-        out[f"{name}_ci"] = ([float(np.quantile(finite, tail)), float(np.quantile(finite, 1.0 - tail))]
-                             if len(finite) else None)
+        finite = math.isfinite(low[j]) and math.isfinite(high[j])
+        out[f"{name}_ci"] = [float(low[j]), float(high[j])] if finite else None
     return out
 
 
 def proportion(successes: int, trials: int, confidence: float = CONFIDENCE) -> dict:
-    """``successes`` of ``trials`` as a probability with its Clopper–Pearson interval."""
-    from scipy.stats import beta
+    """``successes`` of ``trials`` as a probability with its Clopper–Pearson interval
+    (``scipy.stats.binomtest``'s exact interval)."""
+    from scipy.stats import binomtest
 
     if trials == 0:
         return {"count": 0, "successes": 0, "probability": None, "ci": None}
-    tail = 0.5 * (1.0 - confidence)
-    lo = 0.0 if successes == 0 else float(beta.ppf(tail, successes, trials - successes + 1))
-    hi = 1.0 if successes == trials else float(beta.ppf(1.0 - tail, successes + 1, trials - successes))
-    return {"count": trials, "successes": successes, "probability": successes / trials, "ci": [lo, hi]}
+    interval = binomtest(successes, trials).proportion_ci(confidence_level=confidence, method="exact")
+    return {"count": trials, "successes": successes, "probability": successes / trials,
+            "ci": [float(interval.low), float(interval.high)]}
 
 
 def running_mean(values: np.ndarray, confidence: float = CONFIDENCE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
