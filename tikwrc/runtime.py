@@ -33,20 +33,37 @@ def _cheap_source_positions(ti) -> None:
     node of a kernel as it transforms it — eagerly, for error messages it will not show unless
     compilation fails. Keep the file, line and source line, without the wrapping: it saves
     0.4 s of every process's first kernel call (the offline cache does not skip the front end).
+
+    ``TIKWRC_TAICHI_PATCH=0`` leaves Taichi alone; should the short form ever raise (another
+    Taichi's context), Taichi's own method answers instead.
     """
+    if os.environ.get("TIKWRC_TAICHI_PATCH", "1").strip().lower() in ("0", "false", "no", "off"):
+        return
     try:
         from taichi.lang.ast import ast_transformer_utils as utils
     except ImportError:  # another Taichi layout: leave it alone
         return
     context = getattr(utils, "ASTTransformerContext", None)
-    if context is None or not hasattr(context, "get_pos_info"):
+    if context is not None:
+        short_source_positions(context)
+
+
+def short_source_positions(context: type) -> None:
+    """Give ``context`` (Taichi's AST transformer context class) the short ``get_pos_info``,
+    falling back to its own method where the short form raises. Idempotent."""
+    if not hasattr(context, "get_pos_info") or getattr(context, "_tikwrc_patched", False):
         return
+    original = context.get_pos_info
 
     def get_pos_info(self, node):
-        line = node.lineno + self.lineno_offset
-        return f'File "{self.file}", line {line}, in {self.func.func.__name__}:\n{self.src[node.lineno - 1]}\n'
+        try:
+            line = node.lineno + self.lineno_offset
+            return f'File "{self.file}", line {line}, in {self.func.func.__name__}:\n{self.src[node.lineno - 1]}\n'
+        except Exception:  # noqa: BLE001 (any surprise: Taichi's own rendering)
+            return original(self, node)
 
     context.get_pos_info = get_pos_info
+    context._tikwrc_patched = True
 
 
 def _cache_lock_path() -> Path:
@@ -77,25 +94,66 @@ def _cache_lock():
 
 #: Taichi holds its cache lock for a moment; one older than this was left by a killed process
 STALE_CACHE_LOCK_SECONDS = 30.0
+#: a lock created this long after tikwrc marked its turn (seconds) is taken as tikwrc's
+MARK_WINDOW_SECONDS = 10.0
+
+
+def _taichi_lock_path(ti) -> Path | None:
+    try:
+        return Path(ti.lang.impl.default_cfg().offline_cache_file_path) / "ticache.lock"
+    except AttributeError:
+        return None
+
+
+def _mark_turn(lock: Path | None) -> None:
+    """Record, beside Taichi's lock, that this tikwrc process is about to let Taichi take it."""
+    if lock is None:
+        return
+    with contextlib.suppress(OSError):
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        lock.with_name(lock.name + ".tikwrc").write_text(f"{os.getpid()}\n")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _clear_stale_cache_lock(ti) -> None:
-    """Remove Taichi's cache lock file if a killed process left it behind.
+    """Remove Taichi's cache lock file if a tikwrc process that was killed left it behind.
 
     Taichi's lock is a file's existence: a process killed while holding it leaves every later
-    process with a cold cache and a warning, until ``ti cache clean``. Called under
-    :func:`_cache_lock`, so no tikwrc process holds Taichi's lock meanwhile; an old lock file
-    is therefore stale.
+    process with a cold cache and a warning, until ``ti cache clean``. tikwrc marks its turn
+    (``ticache.lock.tikwrc``: its PID) just before Taichi takes the lock; a lock older than
+    :data:`STALE_CACHE_LOCK_SECONDS`, created within :data:`MARK_WINDOW_SECONDS` of a mark whose
+    process is gone, was tikwrc's and is removed. Any other lock — another program's — is left
+    alone, with a warning.
     """
+    lock = _taichi_lock_path(ti)
     try:
-        lock = Path(ti.lang.impl.default_cfg().offline_cache_file_path) / "ticache.lock"
-        age = time.time() - lock.stat().st_mtime
-    except (AttributeError, OSError):
+        created = lock.stat().st_mtime if lock is not None else None
+    except OSError:
         return
-    if age > STALE_CACHE_LOCK_SECONDS:
+    if created is None or time.time() - created <= STALE_CACHE_LOCK_SECONDS:
+        return
+    mark = lock.with_name(lock.name + ".tikwrc")
+    try:
+        pid = int(mark.read_text().strip())
+        marked = mark.stat().st_mtime
+    except (OSError, ValueError):
+        pid, marked = None, None
+    if pid is not None and not _alive(pid) and 0.0 <= created - marked <= MARK_WINDOW_SECONDS:
         with contextlib.suppress(OSError):
             lock.unlink()
-            _log.warning("removed a stale Taichi cache lock (%s, %.0f s old)", lock, age)
+            _log.warning("removed a stale Taichi cache lock left by tikwrc process %d (%s)", pid, lock)
+        return
+    _log.warning("Taichi's cache lock %s is %.0f s old and was not left by tikwrc; if no Taichi program is "
+                 "running, remove it (ti cache clean) to use the offline cache again", lock, time.time() - created)
 
 
 def _lock_until_exit() -> None:
@@ -108,6 +166,9 @@ def _lock_until_exit() -> None:
     handle = open(_cache_lock_path(), "a")
     fcntl.flock(handle, fcntl.LOCK_EX)
     _exit_lock.append(handle)  # kept open (and locked) until the process is gone
+    import taichi as ti
+
+    _mark_turn(_taichi_lock_path(ti))
 
 
 def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
@@ -140,6 +201,7 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
         try:
             with contextlib.redirect_stdout(banner), _cache_lock():
                 _clear_stale_cache_lock(ti)
+                _mark_turn(_taichi_lock_path(ti))
                 ti.init(arch=backend, **options)
             break
         except RuntimeError as err:

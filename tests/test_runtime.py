@@ -1,0 +1,93 @@
+"""The Taichi front-end patch (tikwrc.runtime): an error in a kernel still names its file and
+line, with the patch and without it (TIKWRC_TAICHI_PATCH=0); the patch falls back to Taichi's
+own rendering where its short form cannot read a context."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+from tikwrc.runtime import short_source_positions
+
+BROKEN = textwrap.dedent('''
+    from tikwrc import runtime
+    runtime.init("cpu")
+    import numpy as np
+    import taichi as ti
+
+    @ti.kernel
+    def broken(x: ti.types.ndarray()):
+        for i in range(3):
+            x[i] = undefined_name + 1.0
+
+    try:
+        broken(np.zeros(3))
+    except Exception as err:
+        print(type(err).__name__, str(err))
+    from taichi.lang.ast import ast_transformer_utils as utils
+    print("patched", getattr(utils.ASTTransformerContext, "_tikwrc_patched", False))
+''')
+
+
+def test_a_kernel_error_names_its_file_and_line_with_the_patch_and_without(tmp_path):
+    script = tmp_path / "broken_kernel.py"
+    script.write_text(BROKEN)
+    for setting, patched in (("1", True), ("0", False)):
+        env = dict(os.environ, TIKWRC_TAICHI_PATCH=setting)
+        done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=300)
+        output = done.stdout + done.stderr
+        assert f'File "{script}", line 10, in broken' in output, output[-2000:]
+        assert "x[i] = undefined_name + 1.0" in output
+        assert f"patched {patched}" in output
+
+
+def test_the_patch_falls_back_to_taichis_own_rendering():
+    class Context:
+        def get_pos_info(self, node):
+            return "Taichi's own"
+
+    class Node:
+        lineno = 3
+
+    short_source_positions(Context)
+    short_source_positions(Context)  # idempotent
+    assert Context._tikwrc_patched
+    context = Context()  # no file, source or function: the short form cannot render it
+    assert context.get_pos_info(Node()) == "Taichi's own"
+    context.file, context.lineno_offset, context.src = "k.py", 10, ["a", "b", "    x = y"]
+    context.func = type("F", (), {"func": staticmethod(lambda: None)})()
+    assert context.get_pos_info(Node()).startswith('File "k.py", line 13, in <lambda>:\n    x = y')
+
+
+def test_only_a_stale_taichi_lock_that_tikwrc_left_is_removed(tmp_path, monkeypatch):
+    import time
+    import types
+
+    import tikwrc.runtime as runtime
+
+    lock = tmp_path / "ticache.lock"
+    fake = types.SimpleNamespace(lang=types.SimpleNamespace(impl=types.SimpleNamespace(
+        default_cfg=lambda: types.SimpleNamespace(offline_cache_file_path=str(tmp_path)))))
+    old = time.time() - 120.0
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()
+
+    def stale(mark_pid):
+        lock.write_text("")
+        os.utime(lock, (old, old))
+        mark = tmp_path / "ticache.lock.tikwrc"
+        if mark_pid is None:
+            mark.unlink(missing_ok=True)
+        else:
+            mark.write_text(f"{mark_pid}\n")
+            os.utime(mark, (old - 1.0, old - 1.0))
+
+    stale(dead)  # tikwrc's, its process gone: removed
+    runtime._clear_stale_cache_lock(fake)
+    assert not lock.exists()
+    stale(None)  # another program's: left alone
+    runtime._clear_stale_cache_lock(fake)
+    assert lock.exists()
+    stale(os.getpid())  # a live tikwrc process's: left alone
+    runtime._clear_stale_cache_lock(fake)
+    assert lock.exists()
