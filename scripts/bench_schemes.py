@@ -34,7 +34,7 @@ import numpy as np
 
 from tikwrc import runtime
 from tikwrc.integrator import simulate
-from tikwrc.modal import en1990_max_frequency
+from tikwrc.standards import en1990_max_frequency
 from tikwrc.model import build, build_beam_from
 from tikwrc.scenario import ScenarioError, scenario_from_dict
 

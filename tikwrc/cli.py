@@ -18,7 +18,7 @@ import numpy as np
 
 from . import __version__
 from .errors import TikwrcError
-from .scenario import ScenarioError, load_scenario, resolve_scenario, shipped_scenarios
+from .scenario import DEFAULT_TERMS, ScenarioError, load_scenario, resolve_scenario, shipped_scenarios
 
 #: the fewest modes ``tikwrc modes`` shows of an FE bridge
 MODES_AT_LEAST = 6
@@ -222,7 +222,7 @@ def _scenario_draw(scenario: str, overrides: tuple[str, ...], dx: float):
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--sample", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--wavelengths", default="1:120", show_default=True, help="Band MIN:MAX (m).")
-@click.option("--terms", type=click.IntRange(min=1), default=2000, show_default=True, help="Spectral lines.")
+@click.option("--terms", type=click.IntRange(min=1), default=DEFAULT_TERMS, show_default=True, help="Spectral lines.")
 @click.option("--scale", type=click.FloatRange(min=0.0), default=1.0, show_default=True, help="Amplitude factor.")
 @click.option("--out", "out_dir", type=OUT_PATH, default=Path("out/irregularity"),
               show_default=True)
@@ -445,7 +445,8 @@ def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir:
 
     A modal bridge shows the modes it runs with; an FE bridge its lowest modes, with how many a
     modal bridge would need for EN 1990 A2."""
-    from .modal import (FREQUENCY_TOLERANCE, ModalError, en1990_max_frequency, modal_bridge, mode_shape_table, modes_up_to,
+    from .standards import en1990_max_frequency
+    from .modal import (FREQUENCY_TOLERANCE, ModalError, modal_bridge, mode_shape_table, modes_up_to,
                         simply_supported_frequencies)
     from .files import atomic_write_text
     from .outdir import output_folder

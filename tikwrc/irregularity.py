@@ -28,6 +28,9 @@ import numpy as np
 
 from .errors import TikwrcError
 
+#: spectral lines of a random profile when none is given (tabulated, so the kernels' cost is flat)
+DEFAULT_TERMS = 2000
+
 #: Up to this many sine terms the kernels sum the sines at every wheel and step; beyond it the
 #: profile is tabulated. Measured by scripts/bench_irregularity.py (400 wheels, time per step):
 #: equal at 1–4 terms, sines 1.15× slower at 8, 2.6× at 64, 55× at 2000; the grid is flat.
@@ -428,7 +431,7 @@ def sample_phases(seed: int, sample: int, terms: int) -> np.ndarray:
     return rng.uniform(0.0, 2.0 * np.pi, terms)
 
 
-def random_profile(psd: PSDModel, wavelength_min: float = 1.0, wavelength_max: float = 120.0, terms: int = 2000,
+def random_profile(psd: PSDModel, wavelength_min: float = 1.0, wavelength_max: float = 120.0, terms: int = DEFAULT_TERMS,
                    seed: int = 0, sample: int = 0) -> SineProfile:
     """Sample ``sample`` of the random profile of ``psd`` over the wavelength band (m)."""
     omega, amplitude = spectral_lines(psd, wavelength_min, wavelength_max, terms)
@@ -481,7 +484,7 @@ class ProfileDraw:
 
 
 def draw_psd_profile(psd: PSDModel, length: float, dx: float, wavelength_min: float = 1.0,
-                     wavelength_max: float = 120.0, terms: int = 2000, seed: int = 0, sample: int = 0,
+                     wavelength_max: float = 120.0, terms: int = DEFAULT_TERMS, seed: int = 0, sample: int = 0,
                      scale: float = 1.0) -> ProfileDraw:
     """Sample ``sample`` of ``psd``'s random profile on [0, length] every ``dx`` (m)."""
     profile = random_profile(psd, wavelength_min, wavelength_max, terms, seed, sample).scaled(scale)

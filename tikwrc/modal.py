@@ -22,6 +22,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
+from . import standards
 from .beam import BANDWIDTH, Beam
 from .errors import TikwrcError
 from .threads import pinned
@@ -220,21 +221,13 @@ def modes_up_to(frequencies: np.ndarray, cutoff: float) -> int:
     return int(np.sum(np.asarray(frequencies) <= cutoff * (1.0 + FREQUENCY_TOLERANCE)))
 
 
-def en1990_max_frequency(frequencies: np.ndarray) -> float:
-    """EN 1990 A2 (A2.4.4.2.1): a dynamic analysis takes the modes up to ``max(30 Hz, 1.5 f1,
-    f3)`` (Hz) — the largest modal frequency a modal bridge needs."""
-    f = np.asarray(frequencies, dtype=float)
-    return float(max(30.0, 1.5 * f[0], f[2] if len(f) > 2 else 0.0))
-
-
 def simply_supported_frequencies(beam: Beam, count: int) -> np.ndarray | None:
-    """``f_n = (n²π/2L²) √(EI/m)`` (Hz) of a single uniform simply supported span, None for any
+    """The ``count`` frequencies (Hz) of a single uniform simply supported span, None for any
     other bridge."""
     if len(beam.span_lengths) != 1 or len(np.unique(beam.elem_ei)) != 1 or len(np.unique(beam.elem_mass)) != 1:
         return None
-    length = float(beam.span_lengths[0])
-    n = np.arange(1, count + 1)
-    return (n * np.pi / length) ** 2 * np.sqrt(beam.elem_ei[0] / beam.elem_mass[0]) / (2.0 * np.pi)
+    return standards.simply_supported_frequencies(float(beam.span_lengths[0]), beam.elem_ei[0], beam.elem_mass[0],
+                                                  count)
 
 
 def mode_shape_table(bridge: ModalBridge, points_per_element: int = 4) -> tuple[np.ndarray, np.ndarray]:

@@ -10,13 +10,13 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .standards import simply_supported_frequencies
 from .vehicle import Vehicle
 
 
 def modal_frequencies(length: float, ei: float, mass: float, modes: int) -> np.ndarray:
     """ω_k (rad/s), k = 1 … modes, of a simply supported span."""
-    k = np.arange(1, modes + 1)
-    return (k * np.pi / length) ** 2 * np.sqrt(ei / mass)
+    return 2.0 * np.pi * simply_supported_frequencies(length, ei, mass, modes)
 
 
 def moving_force_modal(x: float, t: np.ndarray, length: float, ei: float, mass: float, force: float,

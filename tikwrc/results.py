@@ -18,17 +18,15 @@ from . import __version__
 from .files import atomic_write, atomic_write_text
 from .model import Model
 from .recording import History
+from .standards import en1990_max_frequency
 from .statics import quasi_static_extremes
 from .threads import pinned
 
 FILTER_ORDER = 4
 
 
-def acceleration_cutoff(frequencies: np.ndarray) -> float:
-    """EN 1990 A2 upper frequency for deck accelerations: max(30 Hz, 1.5 f1, f3) (Hz)."""
-    f = np.asarray(frequencies, dtype=float)
-    f3 = f[2] if len(f) > 2 else f[-1]
-    return float(max(30.0, 1.5 * f[0], f3))
+#: EN 1990 A2's upper frequency for deck accelerations, max(30 Hz, 1.5 f1, f3) (Hz)
+acceleration_cutoff = en1990_max_frequency
 
 
 def lowpass(values: np.ndarray, dt: float, cutoff: float) -> np.ndarray:

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import TikwrcError
+from .irregularity import DEFAULT_TERMS
 
 
 class ScenarioError(TikwrcError, ValueError):
@@ -99,7 +100,7 @@ class IrregularitySpec:
     psd_file: str | None = None
     wavelength_min: float = 1.0
     wavelength_max: float = 120.0
-    terms: int = 2000
+    terms: int = DEFAULT_TERMS
     seed: int = 0
     sample: int = 0
     path: str | None = None
@@ -494,7 +495,7 @@ def _parse_irregularity(t: _Table) -> IrregularitySpec:
             kind=kind, psd=name, psd_file=table, scale=scale,
             wavelength_min=t.number("wavelength_min", 1.0, check=POSITIVE),
             wavelength_max=t.number("wavelength_max", 120.0, check=POSITIVE),
-            terms=t.integer("terms", 2000, low=1, high=MAX_TERMS, why=" (spectral lines: 2,000 resolve any band)"),
+            terms=t.integer("terms", DEFAULT_TERMS, low=1, high=MAX_TERMS, why=" (spectral lines: 2,000 resolve any band)"),
             seed=t.integer("seed", 0, low=0),
             sample=t.integer("sample", 0, low=0))
         if spec.wavelength_min >= spec.wavelength_max:

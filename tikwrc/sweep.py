@@ -25,6 +25,7 @@ from .batches import (CHECK, check_resume, digest, read_checked_rows, run_in_poo
 from .errors import DivergedError, TikwrcError
 from .files import atomic_write_text
 from .outdir import output_folder
+from .standards import simply_supported_frequencies
 from .tables import numeric, read_rows, row_cells, write_table
 
 _log = logging.getLogger(__name__)
@@ -52,8 +53,7 @@ def grid(start: float, stop: float, step: float) -> np.ndarray:
 def first_span_frequency(scenario) -> float:
     """f1 (Hz) of the first span alone, simply supported: (π/L)² √(EI/m) / 2π."""
     b = scenario.bridge
-    length = b.spans[0]
-    return (math.pi / length) ** 2 * math.sqrt(b.E[0] * b.I[0] / b.mass_per_length[0]) / (2 * math.pi)
+    return float(simply_supported_frequencies(b.spans[0], b.E[0] * b.I[0], b.mass_per_length[0], 1)[0])
 
 
 def speed_ratio(scenario, speed: float) -> float:
