@@ -11,6 +11,7 @@ span end, both with ``v = 0``, rotations independent); a continuous beam shares 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import scipy.linalg as sla
@@ -122,6 +123,14 @@ class Beam:
     @property
     def n_elements(self) -> int:
         return len(self.elem_x0)
+
+    #: which bridge model this is: "fe" (this meshed beam) or "modal" (ModalBridge)
+    model: ClassVar[str] = "fe"
+
+    @property
+    def fe(self) -> "Beam":
+        """The FE beam under the model: itself (a modal bridge's is the beam it reduces)."""
+        return self
 
     @property
     def length(self) -> float:

@@ -158,7 +158,7 @@ def validate(scenario: str, overrides: tuple[str, ...]) -> None:
     click.echo(f"{path}: ok — {model.scenario.name}")
     bridge = sys_.beam
     reduced = f", reduced to {bridge.n_modes} modes (up to {bridge.omega[-1] / (2 * np.pi):.4g} Hz)" \
-        if model.scenario.bridge.model == "modal" else ""
+        if bridge.model == "modal" else ""
     click.echo(f"  bridge: {len(bridge.span_lengths)} span(s), {bridge.length:g} m, "
                f"{bridge.n_elements} elements{reduced}; f = {', '.join(f'{f:.3f}' for f in model.frequencies[:3])} Hz")
     click.echo(f"  vehicles: {len(sys_.vehicles)}, axles: {sys_.n_axles}, DOFs: {sys_.n_dof}")
@@ -458,8 +458,8 @@ def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir:
         _fail(str(err))
     system = model.system
     bridge = system.beam
-    is_modal = model.scenario.bridge.model == "modal"
-    fe = bridge.fe if is_modal else bridge
+    is_modal = bridge.model == "modal"
+    fe = bridge.fe
     # the FE bridge's lowest frequencies are the model's; a modal bridge may keep fewer than three
     needed = en1990_max_frequency(fe.frequencies(3) if is_modal else model.frequencies)
     if not is_modal:

@@ -20,7 +20,6 @@ import scipy.sparse as sp
 from . import layout as L
 from .guards import EquilibriumCheck, response_bound
 from .irregularity import GridProfile, Profile, SineProfile
-from .modal import ModalBridge
 from .recording import History, HistorySpool, Probes, Recorder, stack_history
 from .statics import InitialState, initial_state
 from .system import CoupledSystem, preconditioner_blocks
@@ -103,7 +102,7 @@ EXPLICIT = ("zhai", "central_difference")
 
 def is_modal(bridge) -> bool:
     """A modal bridge (its kernels compile the modal coupling in)."""
-    return isinstance(bridge, ModalBridge)
+    return bridge.model == "modal"
 
 
 def mass_factors(band_m: np.ndarray, constrained: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -17,6 +17,7 @@ kernels take either.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import scipy.linalg as sla
@@ -48,6 +49,8 @@ class ModalBridge:
     shapes: np.ndarray
     omega: np.ndarray
     damping_ratios: np.ndarray
+    #: which bridge model this is (see Beam.model)
+    model: ClassVar[str] = "modal"
 
     @property
     def n_dof(self) -> int:

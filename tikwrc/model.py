@@ -349,7 +349,7 @@ def check_size(scenario: Scenario, system: CoupledSystem, steps: int, batch: int
                                           f"of run), more than the {MAX_STEPS:,} a run can take; raise solver.dt or "
                                           f"shorten solver.duration (check speed: {scenario.speed:g} m/s)")
     size = estimate(system.n_dof, system.n_beam, system.n_axles, len(system.beam.span_lengths) + len(scenario.output.probes),
-                    len(scenario.output.wheels), steps, batch=batch, modal=scenario.bridge.model == "modal")
+                    len(scenario.output.wheels), steps, batch=batch, modal=system.beam.model == "modal")
     available, free = available_memory(), free_disk()
     advice = ("raise solver.dt, shorten solver.duration, record fewer probes (output.probes, output.wheels) "
               "or use fewer elements")

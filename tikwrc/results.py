@@ -97,7 +97,7 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
     ``static`` is :func:`static_extremes` over ``history.t`` when the caller has it already.
     """
     system = model.system
-    modal = model.scenario.bridge.model == "modal"
+    modal = system.beam.model == "modal"
     n_spans = len(system.beam.span_lengths)
     dt = model.settings.dt
     cutoff = acceleration_cutoff(model.frequencies)
