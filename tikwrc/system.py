@@ -171,7 +171,10 @@ def couple(
         owner.append(np.full(v.n_axles, i))
         static.append(static_axle_loads(v, gravity))
         starts.append(start + v.n_dof)
-    cat = (lambda parts, dtype=float: np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(0), dtype=dtype))
+
+    def cat(parts: list, dtype=float) -> np.ndarray:
+        return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(0), dtype=dtype)
+
     return CoupledSystem(
         beam=beam, vehicles=vehicles, positions=positions, gaps=gaps, speed=float(speed),
         gravity=float(gravity), rayleigh=(float(rayleigh[0]), float(rayleigh[1])),
