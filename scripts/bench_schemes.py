@@ -215,7 +215,7 @@ def main() -> None:
         print(f"  {'scheme':20s} {'bridge':11s} {'dt (s)':>9s} {'limit (s)':>9s} {'steps':>9s} {'wall (s)':>9s}"
               f" {'µs/step':>8s} {'speed-up':>8s}  {'err defl':>8s} {'err force':>9s}  CG it/step")
         for r in rows:
-            label = f"modal ({r['model'].system.beam.n_modes})" if r["kind"] == "modal" and r["dt"] else r["kind"].upper()
+            label = f"modal ({r['model'].system.bridge.n_modes})" if r["kind"] == "modal" and r["dt"] else r["kind"].upper()
             if r["dt"] is None:
                 print(f"  {r['scheme']:20s} {label:11s} no step down to {LADDER_BOTTOM:g} s is within tolerance")
                 continue

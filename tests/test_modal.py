@@ -32,7 +32,7 @@ def test_modal_frequencies_are_the_simply_supported_ones():
     exact = (n * np.pi / L41) ** 2 * np.sqrt(EI41 / M41) / (2 * np.pi)
     # 40 Hermite elements: measured within 1.7e-5 (mode 5); the issue asks 0.1 %
     np.testing.assert_allclose(model.frequencies[:5], exact, rtol=1e-3)
-    bridge = model.system.beam
+    bridge = model.system.bridge
     assert bridge.n_modes == 5 and bridge.n_dof == 5
     # mass-normalised modes: Φᵀ M Φ = I, Φᵀ K Φ = diag ω²
     k, m = bridge.fe.reduced_matrices()
@@ -45,7 +45,7 @@ def test_modal_frequencies_are_the_simply_supported_ones():
 
 
 def test_max_frequency_keeps_the_modes_below_it():
-    bridge = model_of(scenario_table(MOVING_FORCE, bridge=EN1990_MODES)).system.beam
+    bridge = model_of(scenario_table(MOVING_FORCE, bridge=EN1990_MODES)).system.bridge
     assert bridge.n_modes == 3 and bridge.omega[-1] / (2 * np.pi) == pytest.approx(43.0, rel=1e-3)
 
 
@@ -54,7 +54,7 @@ def test_a_cutoff_derived_from_a_mode_keeps_that_mode():
     ~1e-8 higher, which must not drop it (``tikwrc modes`` said 2 modes for f3 = 43 Hz)."""
     from tikwrc.modal import FREQUENCY_TOLERANCE, fe_modes, modes_up_to
 
-    fe = model_of(scenario_table(MOVING_FORCE, bridge=BEAM_41)).system.beam
+    fe = model_of(scenario_table(MOVING_FORCE, bridge=BEAM_41)).system.bridge
     f3 = fe.frequencies(3)[2]
     low = f3 * (1.0 - 1e-8)  # the cutoff as the other solve had it
     omega, _ = fe_modes(fe, max_frequency=low)
@@ -208,7 +208,7 @@ def test_modal_quasi_static_deflection_is_the_truncated_modal_sum(monkeypatch):
                                     duration=2.0, track=dict(approach=30.0, exit=60.0)))
     system, probes = model.system, np.array([12.5, 37.5, 30.0])
     times = np.linspace(0.0, 2.0, 41)
-    modes = system.beam
+    modes = system.bridge
     x = system.axle_positions(times)
     generalised = np.einsum("ta,taj->tj", -system.axle_static_load[None, :] * (x >= 0) * (x <= 50.0),
                             modes.shape_values(x)) / modes.omega ** 2
@@ -224,7 +224,7 @@ def test_rayleigh_damping_is_fitted_at_the_first_two_distinct_frequencies_of_a_l
     fit looks past them to the eighth mode (the spans' second), as documented, instead of
     splitting the ratio at one frequency (which gave 0.0425 at the second, not 0.02)."""
     bridge = dict(BEAM_41, spans=[25.0] * 7, model="modal", modes=8, damping_ratio=0.02)
-    modes = model_of(scenario_table(MOVING_FORCE, bridge=bridge)).system.beam
+    modes = model_of(scenario_table(MOVING_FORCE, bridge=bridge)).system.bridge
     assert modes.omega[7] > 3.9 * modes.omega[6]
     # the fit frequencies (modes 1 and 8) have the ratio asked for to round-off
     np.testing.assert_allclose(modes.damping_ratios[[0, 7]], 0.02, rtol=1e-12)
@@ -234,3 +234,14 @@ def test_rayleigh_damping_is_fitted_at_the_first_two_distinct_frequencies_of_a_l
     spread = abs(modes.omega[6] / modes.omega[0] - 1.0)
     assert spread < 1e-7
     assert abs(modes.damping_ratios[6] / 0.02 - 1.0) <= 0.61 * spread + 1e-12
+
+
+def test_both_bridge_models_implement_the_bridge_interface():
+    from tikwrc.bridge import Bridge
+
+    fe = model_of(scenario_table(MOVING_FORCE, bridge=BEAM_41)).system.bridge
+    modal = model_of(scenario_table(MOVING_FORCE, bridge=_modal(4))).system.bridge
+    for bridge, name in ((fe, "fe"), (modal, "modal")):
+        assert isinstance(bridge, Bridge) and bridge.model == name
+        assert bridge.fe.model == "fe" and bridge.fe.length == 25.0
+    assert fe.fe is fe and modal.fe.n_dof == fe.n_dof

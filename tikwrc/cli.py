@@ -156,7 +156,7 @@ def validate(scenario: str, overrides: tuple[str, ...]) -> None:
         _fail(str(err))
     sys_ = model.system
     click.echo(f"{path}: ok — {model.scenario.name}")
-    bridge = sys_.beam
+    bridge = sys_.bridge
     reduced = f", reduced to {bridge.n_modes} modes (up to {bridge.omega[-1] / (2 * np.pi):.4g} Hz)" \
         if bridge.model == "modal" else ""
     click.echo(f"  bridge: {len(bridge.span_lengths)} span(s), {bridge.length:g} m, "
@@ -194,7 +194,7 @@ def _scenario_draw(scenario: str, overrides: tuple[str, ...], dx: float):
     if irr.kind == "none":
         raise ScenarioError(f"{path}: irregularity.kind: the scenario's rail is smooth (kind = \"none\"): there is "
                             f"no profile to draw")
-    lo, hi = track_extent(model.scenario, model.system.beam)
+    lo, hi = track_extent(model.scenario, model.system.bridge)
     x = np.arange(lo, hi + 0.5 * dx, dx)
     f = model.system.profile(x)
     psd, band, target = None, None, None
@@ -457,7 +457,7 @@ def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir:
     except ScenarioError as err:
         _fail(str(err))
     system = model.system
-    bridge = system.beam
+    bridge = system.bridge
     is_modal = bridge.model == "modal"
     fe = bridge.fe
     # the FE bridge's lowest frequencies are the model's; a modal bridge may keep fewer than three

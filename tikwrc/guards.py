@@ -52,7 +52,7 @@ class ResponseBound:
 
 def response_bound(system, profiles: Sequence, duration: float) -> ResponseBound:
     """The :class:`ResponseBound` of ``system`` over a run of ``duration`` (s) on ``profiles``."""
-    beam = system.beam.fe
+    beam = system.bridge.fe
     weight = float(np.sum(np.abs(system.axle_static_load)) + np.sum(np.abs(system.axle_force)))
     # static deflection of the softest span under the whole weight at its middle, simply supported
     span_of = np.searchsorted(np.cumsum(beam.span_lengths), beam.elem_x0 + 1e-9, side="right")

@@ -149,7 +149,7 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
                  profiles: Sequence[Profile], states: Sequence[InitialState],
                  chunk: int) -> dict[str, np.ndarray]:
     """Every kernel array as numpy, for a batch of ``len(profiles)`` samples."""
-    beam = system.beam
+    beam = system.bridge
     nb, n = system.n_beam, system.n_dof
     batch = len(profiles)
     dt = settings.dt
@@ -304,7 +304,7 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
 
     if current_arch() is None:
         raise RuntimeError("call tikwrc.runtime.init() before simulate()")
-    modal = is_modal(system.beam)
+    modal = is_modal(system.bridge)
     profiles = [system.profile] if profiles is None else list(profiles)
     systems = [dataclasses.replace(system, profile=p) for p in profiles]
     states = [initial_state(s) for s in systems]

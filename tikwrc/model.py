@@ -167,7 +167,7 @@ def scenario_vehicles(scenario: Scenario) -> tuple[list[Vehicle], list[float], l
 def _check_track(scenario: Scenario, system: CoupledSystem, duration: float, keys: list[str]) -> list[str]:
     """Refuse a vehicle off the rails; warn of one that does not reach the bridge within the run
     (a run shortened for a quick look), refusing only a run in which no axle ever does."""
-    beam_length = system.beam.length
+    beam_length = system.bridge.length
     late = []
     approach, exit_ = scenario.track.approach, scenario.track.exit
     speed = scenario.speed
@@ -210,7 +210,7 @@ def travel_extent(system: CoupledSystem, duration: float) -> tuple[float, float]
 
 def default_duration(system: CoupledSystem) -> float:
     """Time (s) for the rearmost axle to leave the bridge."""
-    return (system.beam.length - system.axle_x0.min()) / system.speed
+    return (system.bridge.length - system.axle_x0.min()) / system.speed
 
 
 def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge, tuple[float, float], np.ndarray]:
@@ -348,8 +348,8 @@ def check_size(scenario: Scenario, system: CoupledSystem, steps: int, batch: int
         raise scenario.error("solver.dt", f"{steps:.4g} steps of {scenario.solver.dt:g} s ({steps * scenario.solver.dt:.4g} s "
                                           f"of run), more than the {MAX_STEPS:,} a run can take; raise solver.dt or "
                                           f"shorten solver.duration (check speed: {scenario.speed:g} m/s)")
-    size = estimate(system.n_dof, system.n_beam, system.n_axles, len(system.beam.span_lengths) + len(scenario.output.probes),
-                    len(scenario.output.wheels), steps, batch=batch, modal=system.beam.model == "modal")
+    size = estimate(system.n_dof, system.n_beam, system.n_axles, len(system.bridge.span_lengths) + len(scenario.output.probes),
+                    len(scenario.output.wheels), steps, batch=batch, modal=system.bridge.model == "modal")
     available, free = available_memory(), free_disk()
     advice = ("raise solver.dt, shorten solver.duration, record fewer probes (output.probes, output.wheels) "
               "or use fewer elements")
@@ -399,5 +399,5 @@ def sample_profile(model: Model, sample: int, seed: int) -> Profile:
     """The rail profile of Monte Carlo sample ``sample`` of study ``seed`` (the scenario's own
     profile for a deterministic irregularity)."""
     scenario, system = model.scenario, model.system
-    return build_profile(scenario, track_extent(scenario, system.beam), travel_extent(system, model.duration),
+    return build_profile(scenario, track_extent(scenario, system.bridge), travel_extent(system, model.duration),
                          sample=sample, seed=seed)

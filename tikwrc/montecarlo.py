@@ -272,7 +272,7 @@ def run_study(study: Study, model, out_dir: Path, workers: int = 1, batch: int =
 def _run_study(study: Study, model, out_dir: Path, workers: int, batch: int, scheduler: str | None,
                resume: bool, arch: str, progress: Callable[[int, int], None] | None) -> StudyRun:
     csv_path, plan_path = out_dir / "samples.csv", out_dir / "study.json"
-    header = columns(len(model.system.beam.span_lengths))
+    header = columns(len(model.system.bridge.span_lengths))
     if resume:
         rows = _resumed_rows(study, out_dir, header)
     else:

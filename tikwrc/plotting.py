@@ -63,7 +63,7 @@ def plot_history(result: Result, out_dir: Path) -> list[Path]:
     ``wheels.png`` (displacement, acceleration, contact force)."""
     h = result.history
     model = result.model
-    n_spans = len(model.system.beam.span_lengths)
+    n_spans = len(model.system.bridge.span_lengths)
     shown = min(n_spans, MAX_SPANS_PLOTTED)
     cutoff = acceleration_cutoff(model.frequencies)
     acc = lowpass(h.acceleration[:, :shown], model.settings.dt, cutoff)

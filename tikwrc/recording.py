@@ -29,7 +29,7 @@ class Probes:
 def default_probes(system: CoupledSystem, extra_x: list[float] | tuple[float, ...] = (),
                    wheels: list[int] | tuple[int, ...] | None = None) -> Probes:
     """Every span's midspan, then the extra probe points; the first axle unless told."""
-    mid = system.beam.midspans
+    mid = system.bridge.midspans
     labels = [f"midspan{i + 1}" for i in range(len(mid))]
     labels += [f"x{float(x):g}" for x in extra_x]
     chosen = [0] if wheels is None else list(wheels)
@@ -87,7 +87,7 @@ class Recorder:
     def __init__(self, system: CoupledSystem, probes: Probes):
         self.system = system
         self.probes = probes
-        elem, dofs, shape = system.beam.coupling(probes.x)
+        elem, dofs, shape = system.bridge.coupling(probes.x)
         if np.any(elem < 0):
             raise ValueError("probe outside the bridge")
         self.probe_dofs = dofs
@@ -99,7 +99,7 @@ class Recorder:
         disp = np.sum(self.probe_shape * u[self.probe_dofs], axis=1)
         acc = np.sum(self.probe_shape * a[self.probe_dofs], axis=1)
         x = sys_.axle_positions(t)
-        _, dofs, shape = sys_.beam.coupling(x)
+        _, dofs, shape = sys_.bridge.coupling(x)
         rail_u = np.sum(shape * u[dofs], axis=1) + sys_.profile(x)
         rail_a = np.sum(shape * a[dofs], axis=1)
         wheel = sys_.is_wheel

@@ -84,8 +84,8 @@ def static_extremes(model: Model, times: np.ndarray) -> tuple[np.ndarray, np.nda
     """Min and max (m) over ``times`` of each midspan's quasi-static deflection (the DAF's base;
     it depends on the train and the bridge, not on the rail profile)."""
     system = model.system
-    stride = max(1, int(0.25 * system.beam.elem_length.min() / (system.speed * model.settings.dt)))
-    s_min, s_max, _, _ = quasi_static_extremes(system, system.beam.midspans, times, stride)
+    stride = max(1, int(0.25 * system.bridge.elem_length.min() / (system.speed * model.settings.dt)))
+    s_min, s_max, _, _ = quasi_static_extremes(system, system.bridge.midspans, times, stride)
     return s_min, s_max
 
 
@@ -97,8 +97,8 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
     ``static`` is :func:`static_extremes` over ``history.t`` when the caller has it already.
     """
     system = model.system
-    modal = system.beam.model == "modal"
-    n_spans = len(system.beam.span_lengths)
+    modal = system.bridge.model == "modal"
+    n_spans = len(system.bridge.span_lengths)
     dt = model.settings.dt
     cutoff = acceleration_cutoff(model.frequencies)
     disp = history.displacement[:, :n_spans]
@@ -109,7 +109,7 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
     for s in range(n_spans):
         static, daf = _daf(float(disp[:, s].min()), float(disp[:, s].max()), float(s_min[s]), float(s_max[s]))
         spans.append(dict(
-            span=s + 1, midspan_x=float(system.beam.midspans[s]),
+            span=s + 1, midspan_x=float(system.bridge.midspans[s]),
             midspan_displacement_min=float(disp[:, s].min()), midspan_displacement_max=float(disp[:, s].max()),
             midspan_acceleration_max_abs=float(np.abs(acc[:, s]).max()),
             midspan_acceleration_max_abs_unfiltered=float(np.abs(acc_raw[:, s]).max()),
@@ -161,8 +161,8 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
         stability_limit_dt=model.stability.dt if model.stability is not None else None,
         bridge_mass=model.scenario.bridge.mass,
         bridge_model=model.scenario.bridge.model,
-        bridge_modes=system.beam.n_modes if modal else None,
-        bridge_highest_mode_hz=float(system.beam.omega[-1] / (2 * np.pi)) if modal else None,
+        bridge_modes=system.bridge.n_modes if modal else None,
+        bridge_highest_mode_hz=float(system.bridge.omega[-1] / (2 * np.pi)) if modal else None,
         axles=system.n_axles,
         dofs=system.n_dof,
         bridge_frequencies_hz=[float(f) for f in model.frequencies],

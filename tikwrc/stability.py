@@ -106,7 +106,7 @@ def stability_limit(system, settings) -> StabilityLimit:
     ``system``: ω_max over :data:`INSTANTS` instants of the run with every wheel in contact,
     the damping ratio of that mode (``xᵀ C x / 2ω``), and the scheme's Ω_crit there."""
     k, m, c = system.structural_matrices()
-    free = np.concatenate([~system.beam.constrained, np.ones(system.n_vehicle_dof, dtype=bool)])
+    free = np.concatenate([~system.bridge.constrained, np.ones(system.n_vehicle_dof, dtype=bool)])
     index = np.flatnonzero(free)
     m_free = m[index][:, index]
     duration = settings.steps * settings.dt

@@ -95,10 +95,10 @@ def initial_state(system: CoupledSystem, max_passes: int = 50) -> InitialState:
         in_contact = in_contact & ~tension
     else:
         raise StaticError("static contact status did not settle")
-    delta = 1e-3 * system.beam.elem_length.min() / system.speed
+    delta = 1e-3 * system.bridge.elem_length.min() / system.speed
     # a central difference, unless an axle stands on a support (the static path has a kink
     # there: rigid rail behind, bridge ahead): then the motion that led to t = 0, backwards
-    supports = np.concatenate([system.beam.span_starts, [system.beam.length]])
+    supports = np.concatenate([system.bridge.span_starts, [system.bridge.length]])
     on_support = np.any(np.abs(system.axle_x0[:, None] - supports[None, :]) <= system.speed * delta)
     ahead = 0.0 if on_support else delta
     v = (_static_solve(system, k, ahead, in_contact, lifted_axle)
@@ -132,7 +132,7 @@ def influence_vectors(system: CoupledSystem, x_probes: np.ndarray) -> np.ndarray
     """``K⁻¹ Nᵀ(x_p)`` for each probe: column p holds the beam's displacement under a unit upward
     force at probe p, so the probe's deflection under a unit upward force at x is ``N(x)·g_p``
     (Maxwell reciprocity). Shape (n_beam, n_probes)."""
-    beam = system.beam
+    beam = system.bridge
     kb = band_to_sparse(beam.stiffness_band()).tocsc()
     _, dofs, shape = beam.coupling(np.asarray(x_probes, dtype=float))
     rhs = np.zeros((beam.n_dof, len(dofs)))
@@ -154,7 +154,7 @@ def quasi_static_displacement(system: CoupledSystem, x_probes: np.ndarray, times
     values), probes that share an extent together, in chunks of axle positions.
     """
     g = influence_vectors(system, x_probes) if g is None else g
-    fe, g_fe = system.beam.as_fe(g)
+    fe, g_fe = system.bridge.as_fe(g)
     times = np.asarray(times, dtype=float)
     x = system.axle_positions(times)
     weight = -system.axle_static_load  # downward loads

@@ -21,7 +21,8 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from .beam import Beam, band_to_sparse
+from .beam import band_to_sparse
+from .bridge import Bridge
 from .irregularity import Profile
 from .vehicle import Vehicle, static_axle_loads
 
@@ -36,7 +37,7 @@ class CoupledSystem:
     ``axle_static_load`` (N, on a rigid level rail).
     """
 
-    beam: Beam
+    bridge: Bridge
     vehicles: tuple[Vehicle, ...]
     positions: np.ndarray
     gaps: np.ndarray
@@ -55,7 +56,7 @@ class CoupledSystem:
 
     @property
     def n_beam(self) -> int:
-        return self.beam.n_dof
+        return self.bridge.n_dof
 
     @property
     def n_dof(self) -> int:
@@ -89,9 +90,9 @@ class CoupledSystem:
 
     def structural_matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
         """Global K, M, C without contact springs (beam with supports, then vehicles)."""
-        kb = band_to_sparse(self.beam.stiffness_band())
-        mb = band_to_sparse(self.beam.mass_band())
-        cb = band_to_sparse(self.beam.damping_band(self.rayleigh))
+        kb = band_to_sparse(self.bridge.stiffness_band())
+        mb = band_to_sparse(self.bridge.mass_band())
+        cb = band_to_sparse(self.bridge.damping_band(self.rayleigh))
         kv, mv, cv = self.vehicle_matrices()
         return tuple(sp.block_diag([b, v], format="csr") for b, v in ((kb, kv), (mb, mv), (cb, cv)))
 
@@ -110,7 +111,7 @@ class CoupledSystem:
         the extension is ``e = B u − f(x)`` for wheels.
         """
         x = self.axle_positions(t)
-        elem, dofs, shape = self.beam.coupling(x)
+        elem, dofs, shape = self.bridge.coupling(x)
         f = self.profile(x)
         n_ax = self.n_axles
         rows, cols, vals = [], [], []
@@ -143,7 +144,7 @@ class CoupledSystem:
 
 
 def couple(
-    beam: Beam,
+    bridge: Bridge,
     vehicles: list[Vehicle] | tuple[Vehicle, ...],
     positions: list[float] | np.ndarray,
     speed: float,
@@ -152,13 +153,14 @@ def couple(
     profile: Profile | None = None,
     gaps: list[float] | np.ndarray | None = None,
 ) -> CoupledSystem:
-    """Number the DOFs and axles of ``vehicles`` (front axles at ``positions``, m) on ``beam``."""
+    """Number the DOFs and axles of ``vehicles`` (front axles at ``positions``, m) on ``bridge``
+    (an FE beam or a modal bridge: see :class:`tikwrc.bridge.Bridge`)."""
     from .irregularity import smooth
 
     vehicles = tuple(vehicles)
     positions = np.asarray(positions, dtype=float).reshape(len(vehicles))
     gaps = np.zeros(len(vehicles)) if gaps is None else np.asarray(gaps, dtype=float).reshape(len(vehicles))
-    starts = [beam.n_dof]
+    starts = [bridge.n_dof]
     x0, dof, kh, force, massless, owner, static = [], [], [], [], [], [], []
     for i, v in enumerate(vehicles):
         start = starts[-1]
@@ -176,7 +178,7 @@ def couple(
         return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(0), dtype=dtype)
 
     return CoupledSystem(
-        beam=beam, vehicles=vehicles, positions=positions, gaps=gaps, speed=float(speed),
+        bridge=bridge, vehicles=vehicles, positions=positions, gaps=gaps, speed=float(speed),
         gravity=float(gravity), rayleigh=(float(rayleigh[0]), float(rayleigh[1])),
         profile=smooth() if profile is None else profile,
         vehicle_start=np.asarray(starts, dtype=np.int64),
