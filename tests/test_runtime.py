@@ -91,3 +91,24 @@ def test_only_a_stale_taichi_lock_that_tikwrc_left_is_removed(tmp_path, monkeypa
     stale(os.getpid())  # a live tikwrc process's: left alone
     runtime._clear_stale_cache_lock(fake)
     assert lock.exists()
+
+
+def test_library_code_asks_for_taichi_and_says_so_if_it_is_not_initialised(tmp_path):
+    """The entry point initialises Taichi (CLI, tikwrc.api, a worker, the user's script); the
+    library only asks for it, with one clear line when nobody did."""
+    script = tmp_path / "no_init.py"
+    script.write_text(textwrap.dedent('''
+        from tikwrc.errors import TikwrcError
+        from tikwrc.model import build
+        from tikwrc.runner import run
+        from tikwrc.scenario import load_scenario
+        try:
+            run(build(load_scenario("sprung_mass")))
+        except TikwrcError as err:
+            print("refused:", err)
+        import tikwrc
+        print("api:", tikwrc.run("sprung_mass").summary["steps"])
+    '''))
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert "refused: Taichi is not initialised: call tikwrc.runtime.init" in done.stdout, done.stderr[-2000:]
+    assert "api: 200" in done.stdout

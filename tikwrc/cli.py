@@ -107,13 +107,15 @@ def main(verbose: bool) -> None:
 def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: str, solver: str | None,
         no_plots: bool) -> None:
     """Run SCENARIO (a TOML file or a shipped scenario's name); write summary.json, history.csv, plots."""
-    from . import guards
+    from . import guards, runtime
     from .outdir import output_folder
     from .runner import expected_output_bytes, write_outputs
     from .runner import run as run_model
 
     model, path = _load(scenario, overrides)
     out_dir = out_dir or Path("out") / path.stem
+    if (solver or model.scenario.solver.linear_solver) == "cg":
+        runtime.init(arch)  # the entry point initialises Taichi; the library only asks for it
     with output_folder(out_dir, expected_output_bytes(model, plots=not no_plots)):
         progress = _LazyProgress(f"{model.scenario.name[:40]}")
         try:
@@ -385,6 +387,10 @@ def montecarlo(scenario, samples, seed, workers, batch, scheduler, resume, overr
     study = Study(scenario=str(path.resolve()), overrides=tuple(overrides), seed=seed, samples=samples)
     out_dir = out_dir or Path("out") / f"{path.stem}-montecarlo"
     workers, batch = workers or 1, batch or DEFAULT_BATCH
+    if workers <= 1 and not scheduler:
+        from . import runtime
+
+        runtime.init(arch)  # the study's batches run in this process
     bar = click.progressbar(length=samples, label="samples", file=sys.stderr) if sys.stderr.isatty() else None
 
     def progress(done: int, total: int) -> None:

@@ -299,11 +299,10 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     import taichi as ti
 
     from .kernel import SCHEME_CODES, advance
-    from .runtime import current_arch
+    from .runtime import require
     from .stepper import ARRAY_NAMES, INT_ARRAYS
 
-    if current_arch() is None:
-        raise RuntimeError("call tikwrc.runtime.init() before simulate()")
+    require()
     modal = is_modal(system.bridge)
     profiles = [system.profile] if profiles is None else list(profiles)
     systems = [dataclasses.replace(system, profile=p) for p in profiles]

@@ -310,7 +310,7 @@ def _run_study(study: Study, model, out_dir: Path, workers: int, batch: int, sch
         elif workers <= 1:
             from . import runtime
 
-            runtime.init(arch)
+            runtime.require(arch)  # this process is the study's: its entry point initialised Taichi
             _built.clear()
             _built[(study.scenario, study.overrides)] = model
             for task in tasks:

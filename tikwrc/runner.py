@@ -23,7 +23,7 @@ class SolverChoiceError(TikwrcError, ValueError):
 
 
 @pinned
-def run(model: Model, solver: str | None = None, arch: str = "cpu",
+def run(model: Model, solver: str | None = None, arch: str | None = None,
         progress: ProgressCallback | None = None, spool_folder: str | None = None) -> Result:
     """Run ``model`` with the Taichi PCG solver (``cg``) or the scipy reference (``direct``).
 
@@ -41,7 +41,7 @@ def run(model: Model, solver: str | None = None, arch: str = "cpu",
         from . import runtime
         from .integrator import simulate
 
-        used_arch = runtime.init(arch)  # Taichi's start-up is not the run's time
+        used_arch = runtime.require(arch)  # initialised by the entry point (CLI, tikwrc.api, a worker)
         started = time.perf_counter()
         history = simulate(model.system, model.settings, model.probes, progress=progress,
                            spool_folder=spool_folder)[0]

@@ -218,6 +218,23 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
     return actual
 
 
+class RuntimeNotInitialised(TikwrcError, RuntimeError):
+    """A library function that needs Taichi was called before :func:`init`."""
+
+
+def require(arch: str | None = None) -> str:
+    """The backend in use, for library code that needs Taichi: the entry point (the CLI, the
+    :mod:`tikwrc.api` functions, a worker process's task, the user's script) initialises it;
+    a library function does not. ``arch`` given: it must be the one initialised."""
+    if not _state:
+        raise RuntimeNotInitialised("Taichi is not initialised: call tikwrc.runtime.init(\"cpu\") (or \"cuda\", "
+                                    "\"vulkan\", \"gpu\") once before running (the command line and tikwrc.api do)")
+    if arch is not None and arch != _state["requested"]:
+        raise BackendError(f"Taichi already runs on {_state['arch']} (initialised for {_state['requested']!r}); "
+                           f"{arch!r} asked; one backend per process")
+    return _state["arch"]
+
+
 def requested_arch() -> str | None:
     """The ``arch`` :func:`init` was called with (cpu, gpu, cuda, vulkan), or None before it."""
     return _state.get("requested")
