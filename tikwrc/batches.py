@@ -233,6 +233,23 @@ def _terminate(executor, processes) -> None:
         process.join(timeout=10)
 
 
+class _RecordingContext:
+    """A multiprocessing context that records each process the pool starts (Python 3.11's
+    executor has no public way to its workers, which a Ctrl-C must stop at once)."""
+
+    def __init__(self, context):
+        self._context = context
+        self.processes: list = []
+
+    def __getattr__(self, name):
+        return getattr(self._context, name)
+
+    def Process(self, *args, **kwargs):  # noqa: N802 (multiprocessing's name)
+        process = self._context.Process(*args, **kwargs)
+        self.processes.append(process)
+        return process
+
+
 def run_in_pool(function: Callable[[Any], Any], tasks: Sequence[Any], workers: int,
                 keep: Callable[[Any, Any], None], what: str = "task") -> None:
     """Run ``function(task)`` for every task on ``workers`` spawned processes, calling
@@ -246,18 +263,9 @@ def run_in_pool(function: Callable[[Any], Any], tasks: Sequence[Any], workers: i
     restarts = 0
     context = multiprocessing.get_context("spawn")  # Taichi's runtime does not survive fork
     while pending:
-        processes: list = []
-
-        class _Context:  # records each worker process as the pool starts it
-            def __getattr__(self, name):
-                return getattr(context, name)
-
-            def Process(self, *args, **kwargs):  # noqa: N802 (multiprocessing's name)
-                process = context.Process(*args, **kwargs)
-                processes.append(process)
-                return process
-
-        executor = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=_Context(),
+        recording = _RecordingContext(context)
+        processes = recording.processes
+        executor = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=recording,
                                        initializer=worker_init, initargs=(os.getpid(),))
         broken = False
         try:
