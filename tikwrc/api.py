@@ -21,11 +21,6 @@ import numpy as np
 
 from .errors import TikwrcError
 
-#: the fields of a run's histories, by name (SI; axis 0 is time)
-HISTORY_FIELDS = ("displacement", "acceleration", "wheel_displacement", "wheel_acceleration", "wheel_force",
-                  "force_min", "force_max", "separated", "cg_iterations", "contact_passes", "unloading")
-
-
 def _toml_value(value: Any, key: str) -> str:
     """A Python value as the TOML text of a ``--set`` override."""
     if isinstance(value, bool):
@@ -68,18 +63,34 @@ def _runtime(arch: str) -> str:
 
 @dataclass(frozen=True)
 class RunResult:
-    """One run: ``summary`` (the ``summary.json`` dictionary), ``t`` (s) and ``histories``
-    (name → numpy array, axis 0 is time: ``displacement`` and ``acceleration`` per probe in
-    ``probe_labels``, ``wheel_*`` per recorded wheel in ``wheels``, per-step statistics), the
-    built ``model`` and the folder the outputs were written to (None if none)."""
+    """One run: ``summary`` (the ``summary.json`` dictionary), the ``history`` it came from
+    (:class:`tikwrc.recording.History`), the built ``model`` and the folder the outputs were
+    written to (None if none). ``t`` (s), ``histories`` (name → numpy array, axis 0 is time:
+    ``displacement`` and ``acceleration`` per probe in ``probe_labels``, ``wheel_*`` per recorded
+    wheel in ``wheels``, per-step statistics) read the history."""
 
     summary: dict
-    t: np.ndarray
-    histories: dict[str, np.ndarray]
-    probe_labels: tuple[str, ...]
-    wheels: tuple[int, ...]
+    history: Any
     model: Any
     out: Path | None
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.history.t
+
+    @property
+    def histories(self) -> dict[str, np.ndarray]:
+        from .recording import history_fields
+
+        return {name: getattr(self.history, name) for name in history_fields(0, 0)}
+
+    @property
+    def probe_labels(self) -> tuple[str, ...]:
+        return tuple(self.history.probes.labels)
+
+    @property
+    def wheels(self) -> tuple[int, ...]:
+        return tuple(int(w) for w in self.history.probes.wheels)
 
     def dataframe(self):
         """The histories as a pandas DataFrame, columns as in ``history.csv`` (needs pandas)."""
@@ -87,15 +98,10 @@ class RunResult:
             import pandas as pd
         except ImportError:
             raise TikwrcError("RunResult.dataframe needs pandas: pip install pandas") from None
-        columns = {"t": self.t}
-        for j, label in enumerate(self.probe_labels):
-            columns[f"{label}_displacement"] = self.histories["displacement"][:, j]
-            columns[f"{label}_acceleration"] = self.histories["acceleration"][:, j]
-        for j, w in enumerate(self.wheels):
-            columns[f"wheel{w}_displacement"] = self.histories["wheel_displacement"][:, j]
-            columns[f"wheel{w}_acceleration"] = self.histories["wheel_acceleration"][:, j]
-            columns[f"wheel{w}_contact_force"] = self.histories["wheel_force"][:, j]
-        return pd.DataFrame(columns)
+        from .results import history_columns
+
+        names, columns = history_columns(self.history)
+        return pd.DataFrame(dict(zip(names, columns)))
 
 
 def run(scenario: str | Path, set_keys: Mapping[str, Any] | Sequence[str] | None = None, *,
@@ -133,8 +139,8 @@ def run(scenario: str | Path, set_keys: Mapping[str, Any] | Sequence[str] | None
     """
     from .errors import DivergedError
     from .model import build
-    from .runner import expected_output_bytes, write_outputs
     from .runner import run as run_model
+    from .runner import run_into
     from .scenario import load_scenario
 
     model = build(load_scenario(scenario, overrides_of(set_keys, **keys)))
@@ -143,17 +149,10 @@ def run(scenario: str | Path, set_keys: Mapping[str, Any] | Sequence[str] | None
     if folder is None:
         result = run_model(model, solver=solver, arch=used)
     else:
-        from .outdir import output_folder
-
-        with output_folder(folder, expected_output_bytes(model, plots=plots)):
-            result = run_model(model, solver=solver, arch=used, spool_folder=str(folder))
-            write_outputs(result, folder, plots=plots)
+        result, _ = run_into(model, folder, solver=solver, arch=used, plots=plots)
     if result.summary["diverged"]:
         raise DivergedError(f"{model.scenario.source}: the run diverged ({result.summary['divergence']})")
-    h = result.history
-    return RunResult(summary=result.summary, t=h.t, histories={name: getattr(h, name) for name in HISTORY_FIELDS},
-                     probe_labels=tuple(h.probes.labels), wheels=tuple(int(w) for w in h.probes.wheels),
-                     model=model, out=folder)
+    return RunResult(summary=result.summary, history=result.history, model=model, out=folder)
 
 
 def sweep(scenario: str | Path, speeds: Sequence[float], out: str | Path,

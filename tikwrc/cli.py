@@ -108,21 +108,17 @@ def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: s
         no_plots: bool) -> None:
     """Run SCENARIO (a TOML file or a shipped scenario's name); write summary.json, history.csv, plots."""
     from . import guards, runtime
-    from .outdir import output_folder
-    from .runner import expected_output_bytes, write_outputs
-    from .runner import run as run_model
+    from .runner import run_into
 
     model, path = _load(scenario, overrides)
     out_dir = out_dir or Path("out") / path.stem
     if (solver or model.scenario.solver.linear_solver) == "cg":
         runtime.init(arch)  # the entry point initialises Taichi; the library only asks for it
-    with output_folder(out_dir, expected_output_bytes(model, plots=not no_plots)):
-        progress = _LazyProgress(f"{model.scenario.name[:40]}")
-        try:
-            result = run_model(model, solver=solver, arch=arch, progress=progress, spool_folder=str(out_dir))
-        finally:
-            progress.close()
-        written = write_outputs(result, out_dir, plots=not no_plots)
+    progress = _LazyProgress(f"{model.scenario.name[:40]}")
+    try:
+        result, written = run_into(model, out_dir, solver=solver, arch=arch, progress=progress, plots=not no_plots)
+    finally:
+        progress.close()
     s = result.summary
     click.echo(f"{s['scenario']}: {s['steps']} steps of {s['dt']:g} s in {s['wall_time']:.2f} s ({s['scheme']}, {s['solver']})")
     click.echo(f"  midspan deflection min {s['midspan_displacement_min']:.6g} m, static {s['static_midspan_displacement']:.6g} m, "
@@ -152,10 +148,7 @@ def run(scenario: str, out_dir: Path | None, overrides: tuple[str, ...], arch: s
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario value.")
 def validate(scenario: str, overrides: tuple[str, ...]) -> None:
     """Check SCENARIO and print what it would run, without running it."""
-    try:
-        model, path = _load(scenario, overrides)
-    except ScenarioError as err:
-        _fail(str(err))
+    model, path = _load(scenario, overrides)
     sys_ = model.system
     click.echo(f"{path}: ok — {model.scenario.name}")
     bridge = sys_.bridge
@@ -234,7 +227,7 @@ def irregularity(psd_name, psd_file, scenario, overrides, length, dx, seed, samp
     """Draw a rail profile; write profile.csv (x, f in m) and plots; print σ against the target."""
     import numpy as np
 
-    from .irregularity import PSD_MODELS, ProfileError, draw_psd_profile, psd_from_csv, psd_model
+    from .irregularity import PSD_MODELS, draw_psd_profile, psd_from_csv, psd_model
 
     if list_models:
         for name, model in PSD_MODELS.items():
@@ -252,8 +245,8 @@ def irregularity(psd_name, psd_file, scenario, overrides, length, dx, seed, samp
             band = _band(wavelengths)
             psd = psd_model(psd_name) if psd_name else psd_from_csv(psd_file)
             draw = draw_psd_profile(psd, length, dx, band[0], band[1], terms, seed, sample, scale)
-    except (ScenarioError, ProfileError, click.BadParameter) as err:
-        _fail(str(err.message if isinstance(err, click.BadParameter) else err))
+    except click.BadParameter as err:
+        _fail(err.message)
     from .plotting import plot_profile
     from .files import atomic_write_text
 
@@ -319,8 +312,8 @@ def sweep(scenario, speed_range, unit, ratio_range, overrides, workers, resume, 
             speeds = ratios / speed_ratio(model.scenario, 1.0)
         if np.any(speeds <= 0.0):
             raise SweepError("every speed must be > 0")
-    except (ScenarioError, SweepError, click.BadParameter) as err:
-        _fail(str(err.message if isinstance(err, click.BadParameter) else err))
+    except click.BadParameter as err:
+        _fail(err.message)
     out_dir = out_dir or Path("out") / f"{path.stem}-sweep"
     plan = SweepPlan(scenario=str(path.resolve()), overrides=tuple(overrides), speeds=tuple(float(v) for v in speeds))
     workers = workers or os.cpu_count() or 1
@@ -333,8 +326,6 @@ def sweep(scenario, speed_range, unit, ratio_range, overrides, workers, resume, 
     try:
         rows, interrupted = run_sweep(plan, out_dir, len(model.scenario.bridge.spans), workers=workers,
                                       resume=resume, arch=arch, progress=progress, scenario=model.scenario)
-    except SweepError as err:
-        _fail(str(err))
     finally:
         if bar is not None:
             bar.render_finish()
@@ -373,16 +364,12 @@ def montecarlo(scenario, samples, seed, workers, batch, scheduler, resume, overr
     Ctrl-C (or SIGTERM) keeps the finished samples; --resume completes the study. The rows do
     not depend on --workers, --batch or --scheduler.
     """
-    from .montecarlo import DEFAULT_BATCH, PLOTTED, Study, StudyError, check_random, run_study, sample_values
-    from .runtime import BackendError
+    from .montecarlo import DEFAULT_BATCH, PLOTTED, Study, check_random, run_study, sample_values
 
     if scheduler and workers:
         _fail("--workers does not apply with --scheduler (the Dask cluster has its own workers)")
-    try:
-        model, path = _load(scenario, overrides)
-        check_random(model.scenario)
-    except ScenarioError as err:
-        _fail(str(err))
+    model, path = _load(scenario, overrides)
+    check_random(model.scenario)
     seed = model.scenario.irregularity.seed if seed is None else seed
     study = Study(scenario=str(path.resolve()), overrides=tuple(overrides), seed=seed, samples=samples)
     out_dir = out_dir or Path("out") / f"{path.stem}-montecarlo"
@@ -400,8 +387,6 @@ def montecarlo(scenario, samples, seed, workers, batch, scheduler, resume, overr
     try:
         outcome = run_study(study, model, out_dir, workers=workers, batch=batch, scheduler=scheduler,
                             resume=resume, arch=arch, progress=progress)
-    except (StudyError, BackendError) as err:
-        _fail(str(err))
     finally:
         if bar is not None:
             bar.render_finish()
@@ -458,10 +443,7 @@ def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir:
     from .outdir import output_folder
     from .plotting import plot_modes
 
-    try:
-        model, path = _load(scenario, overrides)
-    except ScenarioError as err:
-        _fail(str(err))
+    model, path = _load(scenario, overrides)
     system = model.system
     bridge = system.bridge
     is_modal = bridge.model == "modal"

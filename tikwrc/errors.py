@@ -17,9 +17,5 @@ class OutputError(TikwrcError):
     or held by another tikwrc process."""
 
 
-class RunSizeError(TikwrcError):
-    """A run too large for this machine (steps, DOFs or memory)."""
-
-
 class DivergedError(TikwrcError):
     """The time stepping diverged (a non-finite state or a response beyond the model's bound)."""

@@ -50,6 +50,21 @@ class ResponseBound:
         return found
 
 
+#: points at which a rail profile is sampled over the axles' travel for its peak and slope
+PROFILE_POINTS = 20001
+
+
+def rail_scale(system, profiles: Sequence, duration: float) -> float:
+    """What a wheel's displacement owes to its rail over a run of ``duration`` (s) (m): the
+    largest amplitude of the ``profiles`` where the axles travel, the largest initial gap and
+    the largest static compression of a contact spring."""
+    x = np.linspace(*system.travel_extent(duration), PROFILE_POINTS)
+    profile = max(float(np.max(np.abs(p(x)))) for p in profiles)
+    wheel = system.is_wheel
+    compression = float(np.max(system.axle_static_load[wheel] / system.axle_kh[wheel], initial=0.0))
+    return profile + float(np.max(system.gaps, initial=0.0)) + compression
+
+
 def response_bound(system, profiles: Sequence, duration: float) -> ResponseBound:
     """The :class:`ResponseBound` of ``system`` over a run of ``duration`` (s) on ``profiles``."""
     beam = system.bridge.fe
@@ -58,13 +73,8 @@ def response_bound(system, profiles: Sequence, duration: float) -> ResponseBound
     span_of = np.searchsorted(np.cumsum(beam.span_lengths), beam.elem_x0 + 1e-9, side="right")
     softest = max(weight * beam.span_lengths[s] ** 3 / (48.0 * beam.elem_ei[span_of == s].min())
                   for s in range(len(beam.span_lengths)))
-    x = np.linspace(system.axle_x0.min(), system.axle_x0.max() + system.speed * duration, 20001)
-    profile = max(float(np.max(np.abs(p(x)))) for p in profiles)
-    wheel = system.is_wheel
-    compression = float(np.max(system.axle_static_load[wheel] / system.axle_kh[wheel], initial=0.0))
-    scale = softest + profile + float(np.max(system.gaps, initial=0.0)) + compression
-    displacement = FLOOR + FACTOR * scale
-    stiffest = float(np.max(system.axle_kh[wheel], initial=0.0))
+    displacement = FLOOR + FACTOR * (softest + rail_scale(system, profiles, duration))
+    stiffest = float(np.max(system.axle_kh[system.is_wheel], initial=0.0))
     return ResponseBound(displacement=displacement, force=FACTOR * weight + stiffest * displacement + 1.0)
 
 

@@ -16,19 +16,10 @@ import numpy as np
 
 from .beam import Beam, build_beam, rayleigh_coefficients
 from .conditioning import STATIC_ACCURACY, coarser_mesh_that_holds, static_solve_error
+from .guards import PROFILE_POINTS
 from .integrator import Newmark, SolverSettings
-from .irregularity import (
-    Profile,
-    ProfileError,
-    SineProfile,
-    for_kernels,
-    measured_profile,
-    psd_from_csv,
-    psd_model,
-    random_profile,
-    smooth,
-    tabulate,
-)
+from .irregularity import (Profile, ProfileError, SineProfile, for_kernels, measured_profile, psd_from_csv,
+                           psd_model, random_profile, smooth, tabulate)
 from .modal import ModalBridge, ModalError, modal_bridge
 from .recording import Probes, default_probes
 from .runsize import MAX_STEPS, RunSize, available_memory, estimate, format_bytes, free_disk
@@ -37,15 +28,7 @@ from .stability import StabilityLimit
 from .system import CoupledSystem, couple
 from .threads import pinned
 from .trains import TrainError, named_train, named_vehicle, place
-from .vehicle import (
-    CarParameters,
-    Vehicle,
-    car,
-    moving_force,
-    sprung_load,
-    sprung_mass,
-    two_mass,
-)
+from .vehicle import CarParameters, Vehicle, car, moving_force, sprung_load, sprung_mass, two_mass
 
 #: how many bridge frequencies a run reports
 N_FREQUENCIES = 6
@@ -203,11 +186,6 @@ def track_extent(scenario: Scenario, beam: Beam) -> tuple[float, float]:
     return -scenario.track.approach, beam.length + scenario.track.exit
 
 
-def travel_extent(system: CoupledSystem, duration: float) -> tuple[float, float]:
-    """x range (m) the axles run over during ``duration`` (s)."""
-    return float(system.axle_x0.min()), float(system.axle_x0.max() + system.speed * duration)
-
-
 def default_duration(system: CoupledSystem) -> float:
     """Time (s) for the rearmost axle to leave the bridge."""
     return (system.bridge.length - system.axle_x0.min()) / system.speed
@@ -240,9 +218,7 @@ def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge, tuple[float, f
         # ratio at a fit frequency is the one asked for to round-off, not to the ~1e-9 at which
         # two eigen-solves of a chain's repeated frequency agree
         own = modes.omega / (2.0 * np.pi)
-        distinct = own[own > own[0] * (1.0 + 1e-6)]
-        own_pair = (float(own[0]), float(distinct[0]) if len(distinct) else f_pair[1])
-        rayleigh = rayleigh_coefficients(b.damping_ratio, *own_pair)
+        rayleigh = rayleigh_coefficients(b.damping_ratio, float(own[0]), _second_distinct(own, f_pair[1]))
         alpha, beta = rayleigh
         modes = dataclasses.replace(modes, damping_ratios=alpha / (2.0 * modes.omega) + 0.5 * beta * modes.omega)
     return modes, rayleigh, modes.frequencies(N_FREQUENCIES)
@@ -263,7 +239,7 @@ def build(scenario: Scenario) -> Model:
     size = check_size(scenario, system, steps)
     late = _check_track(scenario, system, steps * solver.dt, keys)
     _check_overlap(scenario, system, keys)
-    profile = build_profile(scenario, track_extent(scenario, beam), travel_extent(system, steps * solver.dt))
+    profile = build_profile(scenario, track_extent(scenario, beam), system.travel_extent(steps * solver.dt))
     system = dataclasses.replace(system, profile=profile)
     for j, x in enumerate(scenario.output.probes):
         if not 0.0 <= x <= beam.length:
@@ -309,11 +285,12 @@ STEPS_PER_CONTACT_PERIOD = 4.0
 def contact_period_warnings(scenario: Scenario, system: CoupledSystem) -> list[str]:
     """A warning when ``solver.dt`` does not resolve the shortest contact period 2π √(m_w/k_H)
     of a wheel (its own mass on its contact spring): the contact forces then depend on dt."""
-    k, m, c = system.structural_matrices()
     wheel = system.is_wheel & ~system.axle_massless
     if not np.any(wheel):
         return []
-    period = 2.0 * np.pi * np.sqrt(m.diagonal()[system.axle_dof[wheel]] / system.axle_kh[wheel])
+    _, vehicle_mass, _ = system.vehicle_matrices()
+    wheel_mass = vehicle_mass.diagonal()[system.axle_dof[wheel] - system.n_beam]
+    period = 2.0 * np.pi * np.sqrt(wheel_mass / system.axle_kh[wheel])
     shortest = float(period.min())
     if scenario.solver.dt * STEPS_PER_CONTACT_PERIOD <= shortest:
         return []
@@ -322,17 +299,13 @@ def contact_period_warnings(scenario: Scenario, system: CoupledSystem) -> list[s
             f"dt <= {shortest / 10:.3g} s to resolve it"]
 
 
-#: a wheel moving over a range this many times what its rail accounts for left the linear range
-LIFT_FACTOR = 10.0
-
-
 def profile_warnings(scenario: Scenario, system: CoupledSystem, duration: float) -> list[str]:
-    """A warning when the rail profile is far beyond what a wheel can follow in contact: its
-    amplitude more than a tenth of its shortest wavelength (slopes near 1)."""
+    """A warning when the rail profile is far beyond what a wheel can follow in contact: a slope
+    above 0.1 anywhere the axles travel (real track stays below 0.01)."""
     irr = scenario.irregularity
     if irr.kind == "none":
         return []
-    x = np.linspace(*travel_extent(system, duration), 20001)
+    x = np.linspace(*system.travel_extent(duration), PROFILE_POINTS)
     f = system.profile(x)
     slope = np.abs(np.gradient(f, x)).max() if len(x) > 1 else 0.0
     if slope <= 0.1:
@@ -390,8 +363,14 @@ def _first_distinct(beam: Beam, lowest: np.ndarray) -> tuple[float, float]:
     freqs = lowest
     if np.all(freqs[1:] <= freqs[0] * (1.0 + 1e-6)) and len(beam.span_lengths) + 1 > len(freqs):
         freqs = beam.frequencies(len(beam.span_lengths) + 1)
+    return float(freqs[0]), _second_distinct(freqs, float(freqs[0]))
+
+
+def _second_distinct(freqs: np.ndarray, otherwise: float) -> float:
+    """The first of the ascending ``freqs`` (Hz) distinct from the lowest (1e-6 apart), or
+    ``otherwise`` if none is."""
     distinct = freqs[freqs > freqs[0] * (1.0 + 1e-6)]
-    return float(freqs[0]), float(distinct[0] if len(distinct) else freqs[0])
+    return float(distinct[0]) if len(distinct) else float(otherwise)
 
 
 @pinned
@@ -399,5 +378,5 @@ def sample_profile(model: Model, sample: int, seed: int) -> Profile:
     """The rail profile of Monte Carlo sample ``sample`` of study ``seed`` (the scenario's own
     profile for a deterministic irregularity)."""
     scenario, system = model.scenario, model.system
-    return build_profile(scenario, track_extent(scenario, system.bridge), travel_extent(system, model.duration),
+    return build_profile(scenario, track_extent(scenario, system.bridge), system.travel_extent(model.duration),
                          sample=sample, seed=seed)

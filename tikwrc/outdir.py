@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from .errors import OutputError
+from .runsize import format_bytes
 
 LOCK_NAME = ".tikwrc.lock"
 #: headroom kept on the disk beyond the expected outputs (bytes)
@@ -49,17 +50,9 @@ def check_folder(out_dir: Path, expected_bytes: int = 0, option: str = "--out") 
     if expected_bytes > 0:
         free = shutil.disk_usage(out).free
         if expected_bytes + SPACE_MARGIN > free:
-            raise OutputError(f"{where}: the outputs need about {_size(expected_bytes)} but the disk has "
-                              f"{_size(free)} free")
+            raise OutputError(f"{where}: the outputs need about {format_bytes(expected_bytes)} but the disk has "
+                              f"{format_bytes(free)} free")
     return out
-
-
-def _size(count: float) -> str:
-    for unit in ("bytes", "KB", "MB", "GB"):
-        if count < 1000.0 or unit == "GB":
-            return f"{count:.0f} {unit}" if unit == "bytes" else f"{count:.1f} {unit}"
-        count /= 1000.0
-    return f"{count:.1f} TB"  # pragma: no cover
 
 
 @contextlib.contextmanager

@@ -16,6 +16,7 @@ import numpy as np
 
 from . import __version__
 from .files import atomic_write, atomic_write_text
+from .guards import rail_scale
 from .model import Model
 from .recording import History
 from .standards import en1990_max_frequency
@@ -187,11 +188,7 @@ def response_warnings(model: Model, history: History, static_deflection: float) 
     system = model.system
     if history.steps == 0 or len(history.probes.wheels) == 0:
         return []
-    x = np.linspace(float(system.axle_x0.min()), float(system.axle_x0.max() + system.speed * history.t[-1]), 20001)
-    wheel = system.is_wheel
-    compression = float(np.max(system.axle_static_load[wheel] / system.axle_kh[wheel], initial=0.0))
-    scale = (float(np.abs(system.profile(x)).max()) + float(np.max(system.gaps, initial=0.0)) + compression
-             + abs(static_deflection or 0.0))
+    scale = rail_scale(system, [system.profile], float(history.t[-1])) + abs(static_deflection or 0.0)
     rise = history.wheel_displacement - history.wheel_displacement[0]
     highest = float(np.nanmax(rise)) if np.isfinite(rise).any() else 0.0
     if scale <= 0.0 or highest <= LIFT_FACTOR * scale:

@@ -71,6 +71,18 @@ def expected_output_bytes(model: Model, plots: bool = True) -> int:
     return csv + spool + (PLOTS_BYTES if plots else 100_000)
 
 
+def run_into(model: Model, out_dir: Path, solver: str | None = None, arch: str | None = None,
+             progress: ProgressCallback | None = None, plots: bool = True) -> tuple[Result, list[Path]]:
+    """:func:`run` into ``out_dir`` — checked and locked before the run (see :mod:`tikwrc.outdir`),
+    its large histories spooled there — then :func:`write_outputs`; the result and the files."""
+    from .outdir import output_folder
+
+    out_dir = Path(out_dir)
+    with output_folder(out_dir, expected_output_bytes(model, plots=plots)):
+        result = run(model, solver=solver, arch=arch, progress=progress, spool_folder=str(out_dir))
+        return result, write_outputs(result, out_dir, plots=plots)
+
+
 def write_outputs(result: Result, out_dir: Path, plots: bool = True) -> list[Path]:
     """Write ``summary.json``, ``history.csv`` and the PNG plots into ``out_dir``."""
     out_dir = Path(out_dir)

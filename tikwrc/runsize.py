@@ -44,11 +44,14 @@ class RunSize:
 
 
 def format_bytes(count: float) -> str:
-    for unit in ("B", "KB", "MB", "GB", "TB", "PB"):
-        if abs(count) < 1000.0 or unit == "PB":
-            return f"{count:.0f} {unit}" if unit == "B" else f"{count:.3g} {unit}"
+    """``count`` bytes for a message: ``512 B``, ``10.0 KB``, ``24.9 GB`` (powers of 1000)."""
+    if abs(count) < 1000.0:
+        return f"{count:.0f} B"
+    for unit in ("KB", "MB", "GB"):
         count /= 1000.0
-    return f"{count:.3g} EB"  # pragma: no cover
+        if abs(count) < 1000.0:
+            return f"{count:.1f} {unit}"
+    return f"{count / 1000.0:.1f} TB"
 
 
 def estimate(n_dof: int, n_bridge_dof: int, n_axles: int, n_probes: int, n_wheels: int, steps: int,

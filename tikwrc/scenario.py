@@ -362,8 +362,8 @@ def _number(value: Any, key: str, check: str | None, low: float | None, high: fl
     if physical is not None and low is None and high is None and not physical[0] <= value <= physical[1]:
         if not (check == POSITIVE and value <= 0.0) and not (check == NON_NEGATIVE and value < 0.0):
             lo, hi, unit = physical
-            raise error(key, f"{value:g} {unit} is outside {lo:g} … {hi:g} {unit}, the range tikwrc takes "
-                             f"as physical".replace("  ", " "))
+            unit = f" {unit}" if unit else ""
+            raise error(key, f"{value:g}{unit} is outside {lo:g} … {hi:g}{unit}, the range tikwrc takes as physical")
     if check == POSITIVE and value <= 0.0:
         raise error(key, f"must be > 0, got {value:g}")
     if check == NON_NEGATIVE and value < 0.0:

@@ -88,6 +88,10 @@ class CoupledSystem:
         return tuple(sp.block_diag([getattr(v, name) for v in blocks], format="csr")
                      for name in ("stiffness", "mass", "damping"))
 
+    def travel_extent(self, duration: float) -> tuple[float, float]:
+        """x range (m) the axles run over during ``duration`` (s)."""
+        return float(self.axle_x0.min()), float(self.axle_x0.max() + self.speed * duration)
+
     def structural_matrices(self) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
         """Global K, M, C without contact springs (beam with supports, then vehicles)."""
         kb = band_to_sparse(self.bridge.stiffness_band())
