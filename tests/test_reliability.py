@@ -188,7 +188,11 @@ def _wait(condition, timeout):
     return False
 
 
-SWEEP = ["sweep", str(SCENARIOS / "two_mass.toml"), "--speed", "20:65:5"]
+SWEEP = ["sweep", str(SCENARIOS / "two_mass.toml"), "--speed", "20:65:2.5"]
+
+
+def _rows_written(path):
+    return path.exists() and path.read_text().count("\n") >= 2  # the header and a row
 
 
 def test_a_sweep_recovers_from_a_dead_worker(tmp_path):
@@ -196,8 +200,11 @@ def test_a_sweep_recovers_from_a_dead_worker(tmp_path):
     assert serial.exit_code == 0, serial.output
     proc = subprocess.Popen(CLI + SWEEP + ["--workers", "2", "--out", str(tmp_path / "pool")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    assert _wait(lambda: len(pool_workers(proc.pid)) == 2 or proc.poll() is not None, 120)
-    os.kill(pool_workers(proc.pid)[0], signal.SIGKILL)
+    # kill a worker once the pool is at work (a row written), with most of the 19 speeds to go
+    assert _wait(lambda: _rows_written(tmp_path / "pool" / "sweep.csv") or proc.poll() is not None, 120)
+    workers = pool_workers(proc.pid)
+    assert proc.poll() is None and workers, "the sweep finished before a worker could be killed"
+    os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err.decode()[-2000:]
     assert "worker process died" in err.decode()
@@ -253,15 +260,17 @@ def test_an_unwritable_or_full_out_is_refused_before_any_work(tmp_path, monkeypa
 
 
 def test_sigterm_stops_a_run_and_keeps_what_it_finished(tmp_path):
-    proc = subprocess.Popen(CLI + ["run", "freight_viaduct", "--no-plots", "--out", str(tmp_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(12.0)  # past the build, into the steps (the run takes ~25 s)
+    # the main job on a quarter step: 249,312 steps, about a minute of solving here, so that 12 s
+    # is past the build (3 s here) and well before the end on a machine several times faster
+    proc = subprocess.Popen(CLI + ["run", "freight_viaduct", "--no-plots", "--set", "solver.dt=0.00025",
+                                   "--out", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(12.0)
     assert proc.poll() is None, "the run finished before it could be stopped"
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err.decode()[-2000:]
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["interrupted"] is True and 0 < summary["steps"] < 62328
+    assert summary["interrupted"] is True and 0 < summary["steps"] < 249312
 
 
 def test_outputs_honour_the_umask(tmp_path):
