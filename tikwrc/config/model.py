@@ -38,6 +38,7 @@ from tikwrc.models.motion import Motion, MotionError
 from tikwrc.models.settings import Newmark, SolverSettings
 from tikwrc.models.stability import StabilityLimit
 from tikwrc.models.system import CoupledSystem, couple
+from tikwrc.models.trackbridge import TrackBridge, build_track_bridge
 from tikwrc.models.trains import TrainError, named_train, named_vehicle, place
 from tikwrc.models.vehicle import (
     CarParameters,
@@ -300,10 +301,10 @@ def default_duration(system: CoupledSystem) -> float:
     return system.time_to_leave(0.0, system.bridge.length)
 
 
-def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge, Rayleigh, np.ndarray]:
-    """The bridge model of ``scenario`` (FE beam or its modes), the FE beam's Rayleigh ``(α, β)``
-    (a modal bridge holds its damping in its modal ratios) and the model's lowest
-    :data:`N_FREQUENCIES` frequencies (Hz)."""
+def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge | TrackBridge, Rayleigh, np.ndarray]:
+    """The bridge model of ``scenario`` (FE beam, its modes, or the beam under a modelled
+    track), the FE beam's Rayleigh ``(α, β)`` (a modal bridge holds its damping in its modal
+    ratios; a track's, over its DOFs) and the beam's lowest :data:`N_FREQUENCIES` frequencies (Hz)."""
     beam = build_beam_from(scenario)
     b = scenario.bridge
     error = static_solve_error(beam)
@@ -329,6 +330,9 @@ def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge, Rayleigh, np.n
         # one beam: one fit, at its first two distinct frequencies, to the lowest of the spans'
         # ratios (EN 1991-2's lower bounds are the safe side)
         rayleigh = rayleigh_coefficients(min(b.damping_ratio), *f_pair)
+    if b.model == "fe" and scenario.track.model == "ballasted":
+        tracked = _on_track(scenario, beam)
+        return tracked, tracked.rayleigh_from_beam(rayleigh), freqs
     if b.model == "fe":
         return beam, rayleigh, freqs
     try:
@@ -344,6 +348,14 @@ def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge, Rayleigh, np.n
         alpha, beta = rayleigh
         modes = dataclasses.replace(modes, damping_ratios=alpha / (2.0 * modes.omega) + 0.5 * beta * modes.omega)
     return modes, rayleigh, modes.frequencies(N_FREQUENCIES)
+
+
+def _on_track(scenario: Scenario, beam: Beam) -> TrackBridge:
+    """The beam under the scenario's ballasted track."""
+    track = scenario.track
+    assert track.parameters is not None
+    return build_track_bridge(track.parameters, beam, track.approach, track.exit, track.elements_per_bay,
+                              track.zones)
 
 
 @pinned

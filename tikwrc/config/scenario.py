@@ -33,6 +33,7 @@ from tikwrc.base.registry import (
     POSITIVE,
     PRECONDITIONERS,
     SCHEMES,
+    TRACK_MODELS,
     Setting,
 )
 from tikwrc.models import defects, motion
@@ -41,6 +42,7 @@ from tikwrc.models.contact import ContactLaw, zhai_hertz_coefficient
 from tikwrc.models.defects import Defects, RailDefect, WheelFlat
 from tikwrc.models.irregularity import DEFAULT_TERMS
 from tikwrc.models.motion import Motion, MotionError
+from tikwrc.models.track import ZHAI_2004, ZONE_FACTORS, TrackParameters, TrackZone
 
 
 class ScenarioError(TikwrcError, ValueError):
@@ -81,10 +83,18 @@ class BridgeSpec:
 
 @dataclass(frozen=True)
 class TrackSpec:
-    """``[track]``: lengths (m) of rigid rail before and after the bridge."""
+    """``[track]``: lengths (m) of rail before and after the bridge, and what the rail rests
+    on: ``model`` "rigid" (a rigid rail off the bridge, the beam itself on it) or "ballasted"
+    (Zhai's track, :mod:`tikwrc.models.track`: ``parameters`` from a preset with any field
+    given as a key, ``elements_per_bay`` rail elements between sleepers, ``zones`` the
+    ``[[track.zones]]``)."""
 
     approach: float = 30.0
     exit: float = 30.0
+    model: str = "rigid"
+    parameters: TrackParameters | None = None
+    elements_per_bay: int = 4
+    zones: tuple[TrackZone, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -845,6 +855,67 @@ def _parse_irregularity(t: _Table, extent: tuple[float, float]) -> IrregularityS
     return spec
 
 
+def _check_modelled_track(table: _Table, track: TrackSpec, bridge: BridgeSpec, solver: SolverSpec,
+                          output: OutputSpec) -> None:
+    """What a modelled track does not run with (yet): the explicit schemes (its pads' and
+    ballast's frequencies would set their step), a modal bridge, the load effects."""
+    why = f'with track.model = "{track.model}"'
+    if solver.scheme in EXPLICIT_SCHEMES:
+        raise table.error("solver.scheme", f"{why} the scheme must be implicit (newmark or hht), not \"{solver.scheme}\"")
+    if bridge.model != "fe":
+        raise table.error("bridge.model", f"{why} the bridge is an FE beam (\"fe\"), not \"{bridge.model}\"")
+    for key in ("moment_probes", "shear_probes"):
+        if getattr(output, key):
+            raise table.error(f"output.{key}", f"{why} load-effect probes are not recovered (the deck's moments "
+                                               f"under a track are not yet in the kernels)")
+    if output.envelopes:
+        raise table.error("output.envelopes", f"{why} load-effect envelopes are not recovered (the deck's moments "
+                                              f"under a track are not yet in the kernels)")
+
+
+#: the track presets of ``[track] preset`` (tikwrc.models.track)
+TRACK_PRESETS = {"zhai_2004": ZHAI_2004}
+
+
+def _parse_track(t: _Table, bridge: tuple[float, float]) -> TrackSpec:
+    """``[track]``: approach, exit (m) and model; for a ballasted track its preset, any of its
+    fields (SI), elements_per_bay and ``[[track.zones]]`` (from, to, and the factors pad,
+    ballast, subgrade)."""
+    approach = t.number("approach", 30.0, check=NON_NEGATIVE)
+    exit_ = t.number("exit", 30.0, check=NON_NEGATIVE)
+    model = t.string("model", TRACK_MODELS.default, choices=TRACK_MODELS.names)
+    if model == "rigid":
+        t.finish()
+        return TrackSpec(approach=approach, exit=exit_)
+    preset = t.string("preset", "zhai_2004", choices=tuple(TRACK_PRESETS))
+    given = {}
+    for f in dataclasses.fields(TrackParameters):
+        if f.name in t.data:
+            check = NON_NEGATIVE if f.name.startswith("ballast_shear") or f.name.endswith("damping") else POSITIVE
+            given[f.name] = t.number(f.name, check=check)
+    parameters = TRACK_PRESETS[preset].with_values(**given)
+    extent = (-approach, bridge[1] + exit_)
+    total = extent[1] - extent[0]
+    if total < 2.0 * parameters.sleeper_spacing:
+        raise t.error(t.path("approach"), f"the track ({total:g} m) must span at least two sleeper bays "
+                                          f"({parameters.sleeper_spacing:g} m each)")
+    zones = []
+    for e in _entries(t, "zones"):
+        start = _on_track(e, "from", e.number("from"), extent)
+        end = _on_track(e, "to", e.number("to"), extent)
+        if end <= start:
+            raise e.error(e.path("to"), f"must be beyond from ({start:g} m), got {end:g} m")
+        factors = tuple((name, e.number(name, check=POSITIVE)) for name in ZONE_FACTORS if name in e.data)
+        if not factors:
+            raise e.error(e.path("from"), f"a zone scales at least one of {', '.join(ZONE_FACTORS)}")
+        zones.append(TrackZone(start=start, end=end, factors=factors))
+        e.finish()
+    spec = TrackSpec(approach=approach, exit=exit_, model=model, parameters=parameters,
+                     elements_per_bay=t.integer("elements_per_bay", 4, low=1, high=16), zones=tuple(zones))
+    t.finish()
+    return spec
+
+
 def _existing_file(t: _Table, name: str, value: str) -> str:
     """``value`` resolved against the scenario file's folder; an error if there is no such file."""
     path = Path(value)
@@ -938,10 +1009,7 @@ def scenario_from_dict(data: dict, source: str = "<scenario>", overrides: tuple[
     if own_speeds:
         table.used.update(MOTION_KEYS)
     bridge = _parse_bridge(table.table("bridge", required=True))
-    track_t = table.table("track")
-    track = TrackSpec(approach=track_t.number("approach", 30.0, check=NON_NEGATIVE),
-                      exit=track_t.number("exit", 30.0, check=NON_NEGATIVE))
-    track_t.finish()
+    track = _parse_track(table.table("track"), (0.0, float(sum(bridge.spans))))
     one = not isinstance(data.get("train"), list)
     trains = tuple(_parse_train(_Table(r, "train" if one else f"train.{i}", source, table.overrides),
                                 None if own_speeds else scenario_motion) for i, r in enumerate(raw_trains))
@@ -964,6 +1032,8 @@ def scenario_from_dict(data: dict, source: str = "<scenario>", overrides: tuple[
             raise table.error(key, f"a contact damper needs an implicit scheme (newmark or hht); solver.scheme = "
                                    f"\"{solver.scheme}\" is explicit")
     output = _parse_output(table.table("output"))
+    if track.model != "rigid":
+        _check_modelled_track(table, track, bridge, solver, output)
     table.finish()
     return Scenario(name=name, description=description, motion=scenario_motion, bridge=bridge, track=track,
                     vehicles=vehicles, trains=trains, irregularity=irregularity, solver=solver, output=output,

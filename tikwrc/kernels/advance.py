@@ -34,14 +34,14 @@ ModelPack, VehiclesPack, AxlesPack, RailPack, StatePack, WorkPack, HistoryPack =
 
 #: the kernel functions' namespace ``S``: every array by name, and ``modal`` (compile time: a
 #: modal bridge)
-Arrays = namedtuple("Arrays", ARRAY_NAMES + ("modal", "effects", "linearised", "defects"))  # type: ignore[misc]
+Arrays = namedtuple("Arrays", ARRAY_NAMES + ("modal", "effects", "linearised", "defects", "wide"))  # type: ignore[misc]
 
 
-def namespace(packs, modal, effects, linearised, defects) -> Arrays:
+def namespace(packs, modal, effects, linearised, defects, wide) -> Arrays:
     """The kernel functions' ``S`` from the argument packs (called at compile time)."""
     members = {name: getattr(pack, name) for pack, role in zip(packs, ARGUMENTS) for name in ARGUMENTS[role]}
     return Arrays(modal=modal, effects=effects, linearised=linearised, defects=defects,  # type: ignore[call-arg]
-                  **members)
+                  wide=wide, **members)
 
 
 @ti.func
@@ -61,7 +61,7 @@ def step(S: ti.template(), b, s, step_index, scheme: ti.template()):
 def advance(model: ModelPack, vehicles: VehiclesPack, axles: AxlesPack, rail: RailPack, state: StatePack,
             work: WorkPack, history: HistoryPack, step0: ti.i32, n_steps: ti.i32, spread: ti.template(),
             scheme: ti.template(), modal: ti.template(), effects: ti.template(), linearised: ti.template(),
-            defects: ti.template()):
+            defects: ti.template(), wide: ti.template()):
     """Advance every sample by ``n_steps`` steps of ``scheme`` (its code in :data:`tikwrc.base.registry.SCHEMES`), the
     first ending at ``(step0 + 1) dt``. The arrays come in one argument pack per role of
     :data:`tikwrc.kernels.layout.ARGUMENTS` (:data:`PACKS`), in that order.
@@ -75,10 +75,11 @@ def advance(model: ModelPack, vehicles: VehiclesPack, axles: AxlesPack, rail: Ra
     axle), ``effects`` the load effects' extremes (:mod:`tikwrc.kernels.effects`, FE bridge),
     ``linearised`` the contact laws' linearisation each step (a Hertz law or a contact damper;
     without, every spring is kH and only the linear law's code is compiled), ``defects`` the
-    local rail defects and wheel flats.
+    local rail defects and wheel flats, ``wide`` the banded operations of any half-bandwidth
+    (:mod:`tikwrc.kernels.band`: a track under the wheels; without, the beam's unrolled ones).
     """
     S = ti.static(namespace((model, vehicles, axles, rail, state, work, history), modal, effects, linearised,
-                            defects))
+                            defects, wide))
     if ti.static(spread):
         for b, j in ti.ndrange(S.u.shape[0], SAMPLE_STRIDE):
             if j == 0:

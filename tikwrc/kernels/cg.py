@@ -21,6 +21,14 @@ stopping test's norms ride along in the loops that produce their operands.
 
 import taichi as ti
 
+from tikwrc.kernels.band import (
+    wide_add_pair,
+    wide_backward,
+    wide_clear_rows,
+    wide_factor_and_forward,
+    wide_forward,
+    wide_product,
+)
 from tikwrc.kernels.contact import add_contact_operator, rail_under, scatter_under, spring_stiffness
 from tikwrc.kernels.layout import (
     AXI_DOF,
@@ -101,7 +109,12 @@ def vehicle_product(S: ti.template(), b, src: ti.template(), dst: ti.template())
 @ti.func
 def structural_product(S: ti.template(), b, src: ti.template(), dst: ti.template()):
     """``dst = K̂_s src`` (beam band and vehicle blocks, no contact); returns ``srcᵀ dst``."""
-    return band_scatter(S, BAND_KHAT, src, dst, b) + vehicle_product(S, b, src, dst)
+    energy = 0.0
+    if ti.static(S.wide):
+        energy = wide_product(S, BAND_KHAT, src, dst, b)
+    else:
+        energy = band_scatter(S, BAND_KHAT, src, dst, b)
+    return energy + vehicle_product(S, b, src, dst)
 
 
 @ti.func
@@ -111,6 +124,20 @@ def direction_and_operator(S: ti.template(), b, beta, first):
     The direction is updated row by row inside the scatter loop of the band product, which uses
     only row i's value at step i.
     """
+    energy = 0.0
+    if ti.static(S.wide):
+        for i in range(S.ipar[IPAR_NB] + S.ipar[IPAR_NV]):
+            S.p[b, i] = S.z[b, i] if first else S.z[b, i] + beta * S.p[b, i]
+        energy = wide_product(S, BAND_KHAT, S.p, S.q, b)
+    else:
+        energy = narrow_direction_and_operator(S, b, beta, first)
+    energy += vehicle_product(S, b, S.p, S.q)
+    return energy + add_contact_operator(S, b, S.p, S.q)
+
+
+@ti.func
+def narrow_direction_and_operator(S: ti.template(), b, beta, first):
+    """:func:`direction_and_operator`'s direction and band product on the beam's band."""
     nb = S.ipar[IPAR_NB]
     n = nb + S.ipar[IPAR_NV]
     for i in range(nb, n):
@@ -148,8 +175,7 @@ def direction_and_operator(S: ti.template(), b, beta, first):
         if row >= 0:
             S.q[b, row] = value
             energy += value * x_row
-    energy += vehicle_product(S, b, S.p, S.q)
-    return energy + add_contact_operator(S, b, S.p, S.q)
+    return energy
 
 
 @ti.func
@@ -171,11 +197,38 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
             if ti.static(S.modal):  # the diagonal of weight φφᵀ: the modal block is diagonal
                 for j in range(nb):
                     S.delta[b, j, 0] += weight * S.psi[b, w, j] * S.psi[b, w, j]
+            elif ti.static(S.wide):
+                wide_add_pair(S, b, w, e, weight, S.delta)
             else:
-                d = S.edof[e]
+                d = S.edof[e, 0]
                 for p in ti.static(range(4)):
                     for q in ti.static(range(p + 1)):
                         S.delta[b, d + p, p - q] += weight * S.axw[b, w, p] * S.axw[b, w, q]
+    if ti.static(S.wide):
+        wide_factor_and_forward(S, b, rhs, S.delta)
+    else:
+        narrow_factor_and_forward(S, b, rhs)
+    if ti.static(S.modal):
+        for j in range(nb):
+            S.delta[b, j, 0] = 0.0
+    else:
+        for w in range(S.ipar[IPAR_NAX]):
+            e = S.axs[b, w, AXS_ELEM]
+            if e >= 0:
+                if ti.static(S.wide):
+                    wide_clear_rows(S, b, e, S.delta)
+                else:
+                    d = S.edof[e, 0]
+                    for p in ti.static(range(4)):
+                        for k in ti.static(range(4)):
+                            S.delta[b, d + p, k] = 0.0
+
+
+@ti.func
+def narrow_factor_and_forward(S: ti.template(), b, rhs: ti.template()):
+    """:func:`factor_and_forward`'s LDLᵀ and forward sweep on the beam's band (half-bandwidth
+    3), the last three rows in registers."""
+    nb = S.ipar[IPAR_NB]
     # rows i-1, i-2, i-3: 1/D, L(i-1, i-2), L(i-1, i-3), L(i-2, i-3), y; the first rows see
     # zeros above them (the band holds no coupling to rows before the first)
     d1 = 0.0
@@ -210,17 +263,6 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
         y3 = y2
         y2 = y1
         y1 = y
-    if ti.static(S.modal):
-        for j in range(nb):
-            S.delta[b, j, 0] = 0.0
-    else:
-        for w in range(S.ipar[IPAR_NAX]):
-            e = S.axs[b, w, AXS_ELEM]
-            if e >= 0:
-                d = S.edof[e]
-                for p in ti.static(range(4)):
-                    for k in ti.static(range(4)):
-                        S.delta[b, d + p, k] = 0.0
 
 
 @ti.func
@@ -336,9 +378,16 @@ def precondition(S: ti.template(), b, fresh):
     precondition_before(S, b, S.r, S.z)
     if fresh:
         factor_and_forward(S, b, S.z)
+    elif ti.static(S.wide):
+        wide_forward(S, b, S.z)
     else:
         forward(S, b, S.z)
-    zz_b, rz_b = backward(S, b, S.r, S.z)
+    zz_b = 0.0
+    rz_b = 0.0
+    if ti.static(S.wide):
+        zz_b, rz_b = wide_backward(S, b, S.r, S.z)
+    else:
+        zz_b, rz_b = backward(S, b, S.r, S.z)
     zz_v, rz_v = precondition_after(S, b, S.r, S.z)
     return zz_b + zz_v, rz_b + rz_v
 

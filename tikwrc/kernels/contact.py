@@ -61,6 +61,7 @@ from tikwrc.kernels.layout import (
     PAR_GRID_X0,
     PAR_LENGTH,
     PAR_NEWTON_TOLERANCE,
+    PAR_RAIL_START,
     PRECOND_SGS,
     PROFILE_SINES,
     RAMP,
@@ -206,7 +207,7 @@ def locate_axles(S: ti.template(), b, t):
         e = -1
         for k in ti.static(range(4)):
             S.axw[b, w, k] = 0.0
-        if x >= 0.0 and x <= length:
+        if x >= S.par[PAR_RAIL_START] and x <= length:
             e = ti.max(S.axs[b, w, AXS_ELEM], 0)
             while e < n_el - 1 and x >= S.egeo[e + 1, 0]:
                 e += 1
@@ -215,14 +216,13 @@ def locate_axles(S: ti.template(), b, t):
             le = S.egeo[e, 1]
             xi = ti.min(ti.max(x - S.egeo[e, 0], 0.0), le)
             shape = hermite(xi, le)
-            d = S.edof[e]
             if ti.static(S.modal):  # φ_j(x) of every mode (the modes vanish at the supports)
                 for j in range(S.ipar[IPAR_NB]):
-                    S.psi[b, w, j] = (shape[0] * S.phi[d, j] + shape[1] * S.phi[d + 1, j]
-                                      + shape[2] * S.phi[d + 2, j] + shape[3] * S.phi[d + 3, j])
+                    S.psi[b, w, j] = (shape[0] * S.phi[S.edof[e, 0], j] + shape[1] * S.phi[S.edof[e, 1], j]
+                                      + shape[2] * S.phi[S.edof[e, 2], j] + shape[3] * S.phi[S.edof[e, 3], j])
             else:
                 for k in ti.static(range(4)):
-                    S.axw[b, w, k] = shape[k] * S.free[d + k]
+                    S.axw[b, w, k] = shape[k] * S.free[S.edof[e, k]]
         S.axs[b, w, AXS_ELEM] = e
         f = rail_profile(S, b, x)
         if ti.static(S.defects):
@@ -240,9 +240,8 @@ def rail_under(S: ti.template(), b, w, vec: ti.template()):
             for j in range(S.ipar[IPAR_NB]):
                 r += S.psi[b, w, j] * vec[b, j]
         else:
-            d = S.edof[e]
             for k in ti.static(range(4)):
-                r += S.axw[b, w, k] * vec[b, d + k]
+                r += S.axw[b, w, k] * vec[b, S.edof[e, k]]
     return r
 
 
@@ -256,9 +255,8 @@ def scatter_under(S: ti.template(), b, w, value, dst: ti.template()):
             for j in range(S.ipar[IPAR_NB]):
                 dst[b, j] += value * S.psi[b, w, j]
         else:
-            d = S.edof[e]
             for k in ti.static(range(4)):
-                dst[b, d + k] += value * S.axw[b, w, k]
+                dst[b, S.edof[e, k]] += value * S.axw[b, w, k]
 
 
 #: the depth (m) at which a Hertz spring's tangent is taken when it is not compressed

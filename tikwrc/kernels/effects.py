@@ -48,7 +48,7 @@ def load_effects(S: ti.template(), b, s, t):
         static_solution(S, b, t)
     previous_shear = 0.0  # the right-end shear of the element before (the loop is serial)
     for e in range(S.ipar[IPAR_NEL]):
-        d = S.edof[e]
+        d = S.edof[e, 0]
         stiff = ti.Vector([0.0, 0.0, 0.0, 0.0], dt=ti.f64)  # what K_e multiplies
         inert = ti.Vector([0.0, 0.0, 0.0, 0.0], dt=ti.f64)  # what M_e multiplies
         if ti.static(S.modal):
@@ -83,10 +83,10 @@ def load_effects(S: ti.template(), b, s, t):
             rotation_left = stiff[1]  # the mode-acceleration displacement
             rotation_right = stiff[3]
         reaction_left = shear_left
-        if e > 0 and S.edof[e - 1] + 2 == d:  # the previous element ends on this node
+        if e > 0 and S.edof[e - 1, 0] + 2 == d:  # the previous element ends on this node
             reaction_left -= previous_shear
         reaction_right = -shear_right
-        if e + 1 < S.ipar[IPAR_NEL] and S.edof[e + 1] == d + 2:  # the next one starts on it
+        if e + 1 < S.ipar[IPAR_NEL] and S.edof[e + 1, 0] == d + 2:  # the next one starts on it
             reaction_right = 0.0
         previous_shear = shear_right
         update_extremes(S, b, e, 0, moment_left, shear_left, rotation_left, reaction_left)
@@ -127,7 +127,7 @@ def static_solution(S: ti.template(), b, t):
     for w in range(S.ipar[IPAR_NAX]):
         e = S.axs[b, w, AXS_ELEM]
         if e >= 0:
-            d = S.edof[e]
+            d = S.edof[e, 0]
             shape = whole_shape_row(S, w, e, t)
             for k in ti.static(range(4)):
                 S.wfe[b, d + k] += -S.axw[b, w, AXW_FORCE] * shape[k] * S.efree[d + k]

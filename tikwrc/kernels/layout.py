@@ -53,14 +53,16 @@ N_AXS = 3
 # the parameter blocks: the driver fills each from one dict of named entries
 # (:func:`parameter_block`); the kernels read them by the index constants below, which follow
 # the names' order (a test checks that they do)
-#: float parameters ``par``: time step (s), Bathe's a0 … a7, the PCG tolerance, the bridge length (m), a tabulated profile's first
+#: float parameters ``par``: time step (s), Bathe's a0 … a7, the PCG tolerance, the end (m) of
+#: the line of elements the wheels ride (the bridge's length; a modelled track's end), a tabulated profile's first
 #: abscissa and spacing (m), HHT-α's 1/(1+α) (``mass_scale``), α/(1+α) (``hht_c``) and
 #: α/(1+α)² (``hht_cm``) — 1, 0, 0 for Newmark — Zhai's ψ, φ, and the Newton test of a Hertz
-#: law (relative to the axle's static load)
+#: law (relative to the axle's static load), and where that line of elements starts (m; 0 on a
+#: bridge, before it on a modelled track)
 PARAMETERS = ("dt", "a0", "a1", "a2", "a3", "a4", "a5", "a6", "a7", "cg_tolerance", "length", "grid_x0", "grid_dx", "mass_scale", "hht_c", "hht_cm", "psi", "phi",
-              "newton_tolerance")
+              "newton_tolerance", "rail_start")
 (PAR_DT, PAR_A0, PAR_A1, PAR_A2, PAR_A3, PAR_A4, PAR_A5, PAR_A6, PAR_A7, PAR_CG_TOL, PAR_LENGTH, PAR_GRID_X0, PAR_GRID_DX, PAR_MSCALE, PAR_HHT_C,
- PAR_HHT_CM, PAR_PSI, PAR_PHI, PAR_NEWTON_TOLERANCE) = range(len(PARAMETERS))
+ PAR_HHT_CM, PAR_PSI, PAR_PHI, PAR_NEWTON_TOLERANCE, PAR_RAIL_START) = range(len(PARAMETERS))
 N_PAR = len(PARAMETERS)
 
 #: integer parameters ``ipar``: bridge DOFs, vehicle DOFs, axles, elements, probes, recorded
@@ -167,10 +169,10 @@ def parameter_block(values: dict, names: tuple[str, ...], dtype) -> np.ndarray:
 # the kernel's arrays by role: role -> {name: (dtype, ndim)}. One table: the argument packs
 # of :func:`tikwrc.kernels.advance.advance`, the arrays the driver fills and the kernel functions'
 # namespace all come from it. Shapes (batch B, bridge DOFs nb, all DOFs n, axles A):
-#   model: par, ipar; bridge bands bkm (4, nb, 4), free-DOF mask, element (x0, l) and first
-#     DOF, Rayleigh's α and β per bridge DOF (ralpha, rbeta: C = α M + β K row by row), the FE
+#   model: par, ipar; bridge bands bkm (4, nb, w + 1: half-bandwidth w, 3 on a beam), free-DOF
+#     mask, element (x0, l) and DOFs (n_el, 4), Rayleigh's α and β per bridge DOF (ralpha, rbeta: C = α M + β K row by row), the FE
 #     modes phi of a modal bridge, the loads and the stopping test's weights (n);
-#     probe shape rows pn, their first DOF pdof, the recorded wheels rec
+#     probe shape rows pn, their DOFs pdof (n_probes, 4), the recorded wheels rec
 #   vehicles: the vehicle rows' CSR [K̂, K, M, C] (vptr, vcol, vval), wheel axle of a vehicle
 #     row (vwheel), the sprung bodies' inverse (or the explicit schemes' M⁻¹) as CSR (s*)
 #   axles: axf (A, 8), axi (A, 4), the motions (n_motions, segments, 4)
@@ -187,10 +189,10 @@ def parameter_block(values: dict, names: tuple[str, ...], dtype) -> np.ndarray:
 F64, I32 = "f64", "i32"
 ARGUMENTS: dict[str, dict[str, tuple[str, int]]] = {
     "model": {"par": (F64, 1), "ipar": (I32, 1), "bkm": (F64, 3), "free": (F64, 1), "egeo": (F64, 2),
-              "edof": (I32, 1), "ralpha": (F64, 1), "rbeta": (F64, 1), "ek": (F64, 3), "em": (F64, 3),
+              "edof": (I32, 2), "ralpha": (F64, 1), "rbeta": (F64, 1), "ek": (F64, 3), "em": (F64, 3),
               "kfac": (F64, 2), "efree": (F64, 1), "emap": (I32, 3),
               "phi": (F64, 2), "load": (F64, 1), "dweight": (F64, 1),
-              "pn": (F64, 2), "pdof": (I32, 1), "rec": (I32, 1)},
+              "pn": (F64, 2), "pdof": (I32, 2), "rec": (I32, 1)},
     "vehicles": {"vptr": (I32, 1), "vcol": (I32, 1), "vval": (F64, 2), "vwheel": (I32, 1),
                  "sptr": (I32, 1), "scol": (I32, 1), "sval": (F64, 1)},
     "axles": {"axf": (F64, 2), "axi": (I32, 2), "motion": (F64, 3)},

@@ -22,6 +22,7 @@ a2 v_n − a3 a_n`` and ``v_{n+1} = v_n + a6 a_n + a7 a_{n+1}``.
 
 import taichi as ti
 
+from tikwrc.kernels.band import wide_row
 from tikwrc.kernels.cg import pcg, structural_product
 from tikwrc.kernels.contact import (
     add_contact_residual,
@@ -180,6 +181,21 @@ def predictor_residual(S: ti.template(), b, hht: ti.template()):
             S.h[b, i] = value
             S.r[b, i] = value
             S.z[b, i] = value
+    elif ti.static(S.wide):  # a wide band: its C stored (a track's dampers), three products
+        for i in range(nb):
+            x, s_m, s_c, a, d_increment2, d_total2 = predict(S, b, i, constants, hht)
+            increment2 += d_increment2
+            total2 += d_total2
+            S.t[b, i] = s_m
+            S.q[b, i] = s_c
+        for i in range(nb):
+            value = -(wide_row(S, BAND_K, b, i, S.x) + wide_row(S, BAND_M, b, i, S.t)
+                      + wide_row(S, BAND_C, b, i, S.q))
+            if ti.static(hht):
+                value += hht_carry(S, b, i, wide_row(S, BAND_M, b, i, S.a))
+            S.h[b, i] = value
+            S.r[b, i] = value
+            S.z[b, i] = value
     else:
         for i in range(nb):
             x, s_m, s_c, a, d_increment2, d_total2 = predict(S, b, i, constants, hht)
@@ -287,7 +303,6 @@ def record(S: ti.template(), b, s, t, cg_iterations, passes, unsettled, unconver
     """Write step ``s`` of sample ``b`` into ``hist``: probes, recorded wheels, statistics."""
     n_probe = S.ipar[IPAR_NPROBE]
     for p in range(n_probe):
-        d = S.pdof[p]
         disp = 0.0
         acc = 0.0
         if ti.static(S.modal):  # pn holds φ_j(x_p) of every mode
@@ -296,8 +311,8 @@ def record(S: ti.template(), b, s, t, cg_iterations, passes, unsettled, unconver
                 acc += S.pn[p, j] * S.a[b, j]
         else:
             for k in ti.static(range(4)):
-                disp += S.pn[p, k] * S.u[b, d + k]
-                acc += S.pn[p, k] * S.a[b, d + k]
+                disp += S.pn[p, k] * S.u[b, S.pdof[p, k]]
+                acc += S.pn[p, k] * S.a[b, S.pdof[p, k]]
         S.hist[b, s, probe_channel(p, PROBE_DISPLACEMENT)] = disp
         S.hist[b, s, probe_channel(p, PROBE_ACCELERATION)] = acc
     n_rec = S.ipar[IPAR_NREC]

@@ -239,6 +239,15 @@ class Beam:
         dofs = self.elem_dof[np.maximum(elem, 0)][..., None] + np.arange(4)
         return elem, dofs, shape
 
+    @property
+    def element_dofs(self) -> np.ndarray:
+        """(n_el, 4) each element's DOFs ``v1, θ1, v2, θ2``."""
+        return self.elem_dof[:, None] + np.arange(4)
+
+    def deck_coupling(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The beam is the rail: :meth:`coupling`."""
+        return self.coupling(x)
+
     def as_fe(self, vectors: np.ndarray) -> tuple["Beam", np.ndarray]:
         """The FE beam and ``vectors`` (DOFs, …) as its DOF values: the beam itself."""
         return self, vectors

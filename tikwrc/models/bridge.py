@@ -9,9 +9,12 @@ is in m along the track; bands are symmetric banded matrices, ``band[i, k] = A[i
 
 from __future__ import annotations
 
-from typing import ClassVar, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from tikwrc.models.beam import Beam
 
 #: Rayleigh's (α, β) of an FE bridge: numbers, or arrays over its DOFs (a chain of simply
 #: supported spans damped span by span)
@@ -23,7 +26,8 @@ class Bridge(Protocol):
     """A bridge model: its DOFs, matrices, the coupling of a point on the rail to its DOFs, and
     the FE geometry underneath (``fe``) that outputs and statics are drawn on."""
 
-    #: which model: "fe" or "modal" (the kernels compile a variant per model)
+    #: which model: "fe", "modal" or "track" (a track on the bridge: tikwrc.models.trackbridge;
+    #: the kernels compile a variant per model)
     model: ClassVar[str]
 
     @property
@@ -70,11 +74,52 @@ class Bridge(Protocol):
 
     def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
+    @property
+    def element_dofs(self) -> np.ndarray: ...  # (n_elements, 4): the DOFs each element's shape row weighs
+
     def coupling(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(element, dofs, weights)`` of points ``x``: the deflection at x is ``weights · u[dofs]``
-        (element −1 and zero weights off the bridge)."""
+        """``(element, dofs, weights)`` of points ``x`` on the rail: the rail's deflection at x
+        is ``weights · u[dofs]`` (element −1 and zero weights off the elements)."""
+        ...
+
+    def deck_coupling(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The same for the deck at ``x`` (what a bridge probe measures): the rail's coupling
+        where the rail is the beam."""
         ...
 
     def as_fe(self, vectors: np.ndarray): ...  # (FE beam, the vectors as its nodal values)
 
     def frequencies(self, count: int) -> np.ndarray: ...  # Hz, the lowest ``count``
+
+
+def is_wide(bridge: Bridge) -> bool:
+    """Whether ``bridge``'s band is wider than a beam's (a track on it): the kernels then compile
+    the banded operations of any half-bandwidth (tikwrc.kernels.band)."""
+    return bridge.model == "track"
+
+
+class OnBeam:
+    """The geometry of a model built on an FE beam ``fe`` (its modes, a track over it): the
+    bridge's length, spans and mass lumping are the beam's."""
+
+    fe: Beam
+
+    @property
+    def length(self) -> float:
+        return self.fe.length
+
+    @property
+    def span_lengths(self) -> np.ndarray:
+        return self.fe.span_lengths
+
+    @property
+    def span_starts(self) -> np.ndarray:
+        return self.fe.span_starts
+
+    @property
+    def midspans(self) -> np.ndarray:
+        return self.fe.midspans
+
+    @property
+    def lumped_mass(self) -> bool:
+        return self.fe.lumped_mass

@@ -28,7 +28,7 @@ from tikwrc.base.errors import TikwrcError
 from tikwrc.base.threads import pinned
 from tikwrc.models import standards
 from tikwrc.models.beam import BANDWIDTH, Beam, band_to_sparse
-from tikwrc.models.bridge import Bridge, Rayleigh
+from tikwrc.models.bridge import Bridge, OnBeam, Rayleigh
 
 #: the reduced FE size up to which the modes come from a dense solve
 DENSE_LIMIT = 1200
@@ -43,7 +43,7 @@ class ModalError(TikwrcError, ValueError):
 
 
 @dataclass(frozen=True)
-class ModalBridge:
+class ModalBridge(OnBeam):
     """The FE beam ``fe`` reduced to modes ``shapes`` (fe.n_dof, N; mass-normalised, zero at
     the supports) of circular frequencies ``omega`` (rad/s) and damping ratios ``damping_ratios``."""
 
@@ -62,11 +62,7 @@ class ModalBridge:
     def n_modes(self) -> int:
         return len(self.omega)
 
-    # the geometry is the FE beam's
-    @property
-    def span_lengths(self) -> np.ndarray:
-        return self.fe.span_lengths
-
+    # the geometry is the FE beam's (spans and length: OnBeam's)
     @property
     def continuous(self) -> bool:
         return self.fe.continuous
@@ -91,18 +87,6 @@ class ModalBridge:
     @property
     def node_x(self) -> np.ndarray:
         return self.fe.node_x
-
-    @property
-    def length(self) -> float:
-        return self.fe.length
-
-    @property
-    def span_starts(self) -> np.ndarray:
-        return self.fe.span_starts
-
-    @property
-    def midspans(self) -> np.ndarray:
-        return self.fe.midspans
 
     @property
     def lumped_mass(self) -> bool:
@@ -143,6 +127,15 @@ class ModalBridge:
         weights = np.einsum("...k,...kj->...j", shape, self.shapes[dofs])
         modes = np.broadcast_to(np.arange(self.n_dof), weights.shape)
         return elem, modes, weights
+
+    @property
+    def element_dofs(self) -> np.ndarray:
+        """The FE elements' DOFs (rows of ``shapes``), which the kernels interpolate."""
+        return self.fe.element_dofs
+
+    def deck_coupling(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The beam is the rail: :meth:`coupling`."""
+        return self.coupling(x)
 
     def shape_values(self, x: np.ndarray) -> np.ndarray:
         """``φ_j(x)`` (…, N): the mode shapes at positions ``x`` (m), zero off the bridge."""

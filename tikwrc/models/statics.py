@@ -16,6 +16,7 @@ import scipy.sparse.linalg as spla
 from tikwrc.base.errors import TikwrcError
 from tikwrc.base.registry import CONTACT_HERTZ
 from tikwrc.models.beam import band_to_sparse
+from tikwrc.models.bridge import Bridge, is_wide
 from tikwrc.models.contact import linearise, spring_force
 from tikwrc.models.system import CoupledSystem
 
@@ -166,7 +167,7 @@ def influence_vectors(system: CoupledSystem, x_probes: np.ndarray) -> np.ndarray
     (Maxwell reciprocity). Shape (n_beam, n_probes)."""
     beam = system.bridge
     kb = band_to_sparse(beam.stiffness_band()).tocsc()
-    _, dofs, shape = beam.coupling(np.asarray(x_probes, dtype=float))
+    _, dofs, shape = beam.deck_coupling(np.asarray(x_probes, dtype=float))
     rhs = np.zeros((beam.n_dof, len(dofs)))
     for p, (d, n) in enumerate(zip(dofs, shape)):
         rhs[d, p] = n
@@ -183,25 +184,33 @@ def quasi_static_displacement(system: CoupledSystem, x_probes: np.ndarray, times
     probes' influence vectors when they are already known. Shape (n_t, n_probes).
 
     The influence lines are evaluated on the FE beam (a modal bridge's as its modes' nodal
-    values), probes that share an extent together, in chunks of axle positions.
+    values), probes that share an extent together, in chunks of axle positions; under a
+    modelled track, on its rail (the loads spread through the track as in the crossing).
     """
     g = influence_vectors(system, x_probes) if g is None else g
-    fe, g_fe = system.bridge.as_fe(g)
     times = np.asarray(times, dtype=float)
     x = system.axle_positions(times)
     weight = -system.axle_static_load  # downward loads
     out = np.zeros((len(times), g.shape[1]))
     groups: dict[tuple[float, float], list[int]] = {}
-    for p in range(g.shape[1]):
-        extent = fe.influence_extent(g_fe[:, p], support_tolerance)
-        if extent[1] >= extent[0]:
-            groups.setdefault(extent, []).append(p)
+    carrier: Bridge
+    if is_wide(system.bridge):  # the loads ride a modelled track's rail, from its start to its end
+        carrier, lines_all = system.bridge, g
+        groups[(float(carrier.elem_x0[0]), float(carrier.elem_x0[-1] + carrier.elem_length[-1]))] = \
+            list(range(g.shape[1]))
+    else:
+        fe, lines_all = system.bridge.as_fe(g)
+        carrier = fe
+        for p in range(g.shape[1]):
+            extent = fe.influence_extent(lines_all[:, p], support_tolerance)
+            if extent[1] >= extent[0]:
+                groups.setdefault((max(extent[0], 0.0), min(extent[1], fe.length)), []).append(p)
     for (x_lo, x_hi), probes in groups.items():
-        ti, ai = np.nonzero((x >= max(x_lo, 0.0)) & (x <= min(x_hi, fe.length)))
-        lines = g_fe[:, probes]
+        ti, ai = np.nonzero((x >= x_lo) & (x <= x_hi))
+        lines = lines_all[:, probes]
         for start in range(0, len(ti), INFLUENCE_CHUNK):
             t_chunk, a_chunk = ti[start:start + INFLUENCE_CHUNK], ai[start:start + INFLUENCE_CHUNK]
-            _, dofs, shape = fe.coupling(x[t_chunk, a_chunk])
+            _, dofs, shape = carrier.coupling(x[t_chunk, a_chunk])
             loaded = weight[a_chunk, None] * np.einsum("ik,ikp->ip", shape, lines[dofs])
             for j, p in enumerate(probes):
                 out[:, p] += np.bincount(t_chunk, weights=loaded[:, j], minlength=len(times))

@@ -19,6 +19,7 @@ import numpy as np
 from tikwrc.base.registry import SCHEMES
 from tikwrc.base.threads import pinned
 from tikwrc.kernels import layout as L
+from tikwrc.models.bridge import is_wide
 from tikwrc.models.irregularity import Profile
 from tikwrc.models.modal import is_modal
 from tikwrc.models.settings import ProgressCallback, SolverSettings
@@ -121,7 +122,8 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
             started = time.perf_counter()
             advance(**packs, step0=done, n_steps=chunk, spread=parallel_samples,
                     scheme=SCHEMES[settings.scheme].code, modal=modal, effects=load_effects,
-                    linearised=system.nonlinear_contact or system.damped_contact, defects=bool(system.defects))
+                    linearised=system.nonlinear_contact or system.damped_contact, defects=bool(system.defects),
+                    wide=is_wide(system.bridge))
             rows = device.read("hist")[:, :chunk]
             elapsed = time.perf_counter() - started
             timings.append((chunk, elapsed))

@@ -10,6 +10,7 @@ import scipy.sparse as sp
 
 from tikwrc.base.registry import PRECONDITIONERS, SCHEMES
 from tikwrc.kernels import layout as L
+from tikwrc.models.bridge import is_wide
 from tikwrc.models.irregularity import GridProfile, Profile, SineProfile
 from tikwrc.models.modal import is_modal
 from tikwrc.models.settings import SolverSettings
@@ -121,15 +122,19 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
                    axis=-1).reshape(system.n_axles, L.N_AXI)
     motion = _motion_table(system)
 
-    p_elem, _, p_shape = beam.coupling(probes.x)
+    _, p_dofs, p_shape = beam.deck_coupling(probes.x)
+    wide = is_wide(beam)
+    # the line of elements the wheels ride: the bridge, or a modelled track from its start to its end
+    rail_start, rail_end = (float(beam.elem_x0[0]), float(beam.elem_x0[-1] + beam.elem_length[-1])) if wide \
+        else (0.0, beam.length)
     mode, n_terms, prof, grid, grid_x0, grid_dx = _profile_tables(profiles)
 
     hht_c = scheme.alpha / (1.0 + scheme.alpha)
     par = L.parameter_block(dict(
         dt=dt, a0=a0, a1=a1, a2=a2, a3=a3, a4=a4, a5=a5, a6=a6, a7=a7,
-        cg_tolerance=settings.cg_tolerance, length=beam.length, grid_x0=grid_x0, grid_dx=grid_dx,
+        cg_tolerance=settings.cg_tolerance, length=rail_end, grid_x0=grid_x0, grid_dx=grid_dx,
         mass_scale=scheme.mass_scale, hht_c=hht_c, hht_cm=hht_c * scheme.mass_scale, psi=settings.psi,
-        phi=settings.phi, newton_tolerance=settings.newton_tolerance), L.PARAMETERS, np.float64)
+        phi=settings.phi, newton_tolerance=settings.newton_tolerance, rail_start=rail_start), L.PARAMETERS, np.float64)
     ipar = L.parameter_block(dict(
         n_bridge=nb, n_vehicle=system.n_vehicle_dof, n_axles=system.n_axles, n_elements=beam.n_elements,
         n_probes=len(probes.x), n_recorded=len(probes.wheels), n_terms=n_terms,
@@ -165,23 +170,25 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     n_ch = L.history_channels(len(probes.x), len(probes.wheels), len(probes.moment_ends), len(probes.shear_ends))
     if (len(probes.moment_ends) or len(probes.shear_ends)) and not effects:
         raise ValueError("moment and shear probes are recovered with the load effects (effects=True)")
-    fac, dinv = np.zeros((batch, nb + 3, 4)), np.zeros((batch, nb))
+    width = band_k.shape[1]  # half-bandwidth + 1
+    fac, dinv = np.zeros((batch, nb + width - 1, width)), np.zeros((batch, nb))
     if SCHEMES[settings.scheme].explicit:  # fac/dinv hold M's factors; the sprung CSR holds the vehicles' M⁻¹
         mass_fac, mass_dinv = mass_factors(band_m, beam.constrained)
         fac[:], dinv[:] = mass_fac, mass_dinv
         sprung = vehicle_mass_inverse(system)
     return dict(
         par=par, ipar=ipar, bkm=np.stack([band_khat, band_k, band_m, band_c]), free=beam.free,
-        egeo=np.stack([beam.elem_x0, beam.elem_length], axis=-1), edof=beam.elem_dof.astype(np.int32),
-        ralpha=np.zeros(nb) if modal else np.broadcast_to(system.rayleigh[0], (nb,)).copy(),
-        rbeta=np.zeros(nb) if modal else np.broadcast_to(system.rayleigh[1], (nb,)).copy(),
+        egeo=np.stack([beam.elem_x0, beam.elem_length], axis=-1), edof=beam.element_dofs.astype(np.int32),
+        ralpha=np.zeros(nb) if modal or wide else np.broadcast_to(system.rayleigh[0], (nb,)).copy(),
+        rbeta=np.zeros(nb) if modal or wide else np.broadcast_to(system.rayleigh[1], (nb,)).copy(),
         vptr=_pad(vptr, np.int32), vcol=_pad(vcol, np.int32), vval=_pad(vval, float), vwheel=vwheel,
         sptr=_pad(sprung.indptr if system.n_vehicle_dof else np.zeros(1), np.int32),
         scol=_pad(sprung.indices + nb, np.int32), sval=_pad(sprung.data, float),
         load=system.vehicle_loads(), dweight=dweight, axf=axf, axi=axi.astype(np.int32), motion=motion,
-        pn=p_shape, pdof=beam.elem_dof[p_elem].astype(np.int32), rec=_pad(probes.wheels, np.int32),
+        pn=p_shape, pdof=_pad(np.zeros((len(probes.x), 4)) if modal else p_dofs, np.int32),
+        rec=_pad(probes.wheels, np.int32),
         prof=prof, grid=grid, dft=dft, fac=fac, dinv=dinv,
-        delta=np.zeros((batch, nb, 4)),
+        delta=np.zeros((batch, nb, width)),
         axw=axw, axs=axs,
         bst=bst, hist=np.zeros((batch, chunk, n_ch)), **vectors,
         a_previous=np.zeros((batch, n) if settings.scheme == "zhai" else (1, 1)),

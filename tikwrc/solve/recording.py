@@ -144,7 +144,7 @@ class Recorder:
     def __init__(self, system: CoupledSystem, probes: Probes):
         self.system = system
         self.probes = probes
-        elem, dofs, shape = system.bridge.coupling(probes.x)
+        elem, dofs, shape = system.bridge.deck_coupling(probes.x)
         if np.any(elem < 0):
             raise ValueError("probe outside the bridge")
         self.probe_dofs = dofs

@@ -1,0 +1,136 @@
+"""The crossing on a modelled track (issue 13 item 1): the track over the bridge renumbered into
+one band (tikwrc.models.trackbridge), the kernels' wide band (tikwrc.kernels.band), the
+scenario's ``[track] model = "ballasted"``."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import ClassVar
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+from helpers import MIXED, SINE, TWO_MASS, model_of, scenario_table
+
+from tikwrc.config.scenario import ScenarioError
+from tikwrc.models.beam import Beam, band_to_sparse, build_beam
+from tikwrc.models.track import ZHAI_2004, build_track_on_bridge, moving_forces_on_track
+from tikwrc.models.trackbridge import build_track_bridge
+from tikwrc.output.runner import run
+
+#: a 12 m span of 10 t/m (EI 2.1e10 N·m², f1 ≈ 11.3 Hz), 20 elements: one to a sleeper bay
+DECK = dict(spans=[12.0], E=3.5e10, I=0.6, mass_per_length=10000.0, elements_per_span=20)
+TRACK = dict(approach=6.0, exit=6.0, model="ballasted")
+
+
+def _deck() -> Beam:
+    return build_beam([12.0], [3.5e10], [0.6], [10000.0], 20)
+
+
+@pytest.mark.parametrize("per_bay, width", [(4, 14), (2, 10)])
+def test_one_band_holds_the_track_on_the_bridge(per_bay, width):
+    """Renumbered by position, the track and the beam are one band of half-bandwidth a bay's
+    DOFs + 2 (hand: 2 × per_bay rail DOFs, a sleeper, a ballast mass, a beam node's two); its
+    static solution under 100 kN at midspan is the natural numbering's (round-off), and a probe
+    on the deck reads the beam's own deflection there."""
+    beam = _deck()
+    tracked = build_track_bridge(ZHAI_2004, beam, 6.0, 6.0, per_bay)
+    natural = build_track_on_bridge(ZHAI_2004, beam, 6.0, 6.0, per_bay)
+    assert tracked.half_bandwidth == width
+    rail, deck = natural.static_solution(6.0, 1e5)
+    _, dofs, shape = tracked.coupling(np.array([6.0]))
+    load = np.zeros(tracked.n_dof)
+    load[dofs[0]] -= 1e5 * shape[0]
+    u = spla.spsolve(band_to_sparse(tracked.stiffness_band()).tocsc(), load)
+    scale = np.abs(rail).max()
+    assert np.abs(u[tracked.rail_dofs[:, 0]] - rail).max() < 1e-12 * scale
+    assert np.abs(u[tracked.beam_dofs] - deck).max() < 1e-12 * scale
+    _, deck_dofs, deck_shape = tracked.deck_coupling(np.array([6.0]))
+    assert deck_shape[0] @ u[deck_dofs[0]] == pytest.approx(-1.7054479e-4, rel=1e-6)  # its own value, two numberings
+
+
+def test_the_kernels_carry_moving_forces_over_the_track_as_a_direct_newmark_solve():
+    """Three 100 kN forces at 30 m/s enter the track from the rigid rail and cross the bridge;
+    the deck's midspan deflection and acceleration at every step against
+    :func:`tikwrc.models.track.moving_forces_on_track` (the natural numbering, one sparse LU,
+    its own Newmark loop): the deflection to 1e-9 of its peak (measured 2e-12), the acceleration
+    to 1e-7 (measured 7e-9: the PCG stops at 1e-10 of the step's increment, and Newmark's
+    acceleration carries each step's displacement error times 4/dt² on, undamped)."""
+    dt, speed = 5e-4, 30.0
+    forces = [dict(type="moving_force", position=-1.0 - 2.5 * k, force=1e5) for k in range(3)]
+    model = model_of(scenario_table(forces, speed=speed, dt=dt, duration=0.6, bridge=DECK, track=TRACK))
+    # start them just off the track, on the rigid rail behind it: at rest, as the reference
+    start = model.system.axle_x0 - (model.system.axle_x0.max() + 6.0 + 1e-6)
+    system = dataclasses.replace(model.system, axle_x0=start)
+    kernel = run(dataclasses.replace(model, system=system)).history
+    natural = build_track_on_bridge(ZHAI_2004, _deck(), 6.0, 6.0, 4)
+    _, deflection, acceleration = moving_forces_on_track(natural, start, np.full(3, 1e5), speed, dt,
+                                                          kernel.steps, 6.0)
+    assert np.abs(deflection).max() > 1e-4  # the forces reached the deck
+    assert np.abs(kernel.displacement[:, 0] - deflection).max() < 1e-9 * np.abs(deflection).max()
+    assert np.abs(kernel.acceleration[:, 0] - acceleration).max() < 1e-7 * np.abs(acceleration).max()
+
+
+@pytest.mark.parametrize("vehicles, extra", [
+    ([dict(position=-2.0, **TWO_MASS)], {}),
+    (MIXED, dict(irregularity=SINE)),
+    ([dict(position=-3.0, contact_law="hertz", wheel_radius=0.46, **{k: v for k, v in TWO_MASS.items()
+                                                                    if k != "contact_stiffness"})],
+     dict(irregularity=dict(kind="none", dipped_joints=[dict(x=6.0, depth=0.002, length=0.6)]))),
+], ids=["two_mass", "mixed_gap_sine", "hertz_dipped_joint"])
+def test_the_kernels_cross_the_track_as_the_direct_solver(vehicles, extra):
+    """Vehicles on the ballasted track from the approach over the bridge: the kernels' PCG on the
+    wide band against scipy's sparse LU of every contact pass, at every step: 1e-8 of each
+    history's peak (measured ≤ 1e-11 on displacements, ≤ 2e-10 on forces, ≤ 2e-9 on
+    accelerations; the Hertz wheel leaves the rail after the dip and lands again)."""
+    table = scenario_table(vehicles, dt=1e-3, duration=0.5, bridge=DECK, track=dict(TRACK, approach=16.0), **extra)
+    kernel = run(model_of(table)).history
+    table["solver"]["linear_solver"] = "direct"
+    direct = run(model_of(table)).history
+    for name in ("displacement", "acceleration", "wheel_force", "wheel_displacement"):
+        a, b = np.asarray(getattr(kernel, name)), np.asarray(getattr(direct, name))
+        assert np.abs(a - b).max() <= 1e-8 * np.abs(b).max(), name
+
+
+@dataclasses.dataclass(frozen=True)
+class _WideBeam(Beam):
+    """The FE beam run through the kernels' wide band (half-bandwidth 3)."""
+
+    model: ClassVar[str] = "track"
+
+
+def test_the_wide_band_is_the_beams_band_on_a_beam():
+    """The mixed vehicles (a gap, a moving force, a sprung load) over the 4.1 beam: the wide
+    band's loops against the beam's unrolled registers, same iterations, every history to 1e-8
+    of its peak (measured 5e-12 on displacements, 5e-10 on accelerations)."""
+    model = model_of(scenario_table(MIXED, duration=1.5, irregularity=SINE))
+    beam = model.system.bridge
+    wide = _WideBeam(**{f.name: getattr(beam, f.name) for f in dataclasses.fields(beam)})
+    narrow_run = run(model).history
+    wide_run = run(dataclasses.replace(model, system=dataclasses.replace(model.system, bridge=wide))).history
+    assert np.array_equal(narrow_run.cg_iterations, wide_run.cg_iterations)
+    for name in ("displacement", "acceleration", "wheel_force", "wheel_displacement"):
+        a, b = np.asarray(getattr(wide_run, name)), np.asarray(getattr(narrow_run, name))
+        assert np.abs(a - b).max() <= 1e-8 * np.abs(b).max(), name
+
+
+@pytest.mark.parametrize("keys, where, words", [
+    (dict(solver=dict(scheme="central_difference")), "solver.scheme", "implicit"),
+    (dict(output=dict(envelopes=True)), "output.envelopes", "not recovered"),
+    (dict(output=dict(moment_probes=[6.0])), "output.moment_probes", "not recovered"),
+    (dict(track=dict(TRACK, pad_stiffness=-1.0)), "track.pad_stiffness", ""),
+    (dict(track=dict(TRACK, preset="nope")), "track.preset", ""),
+    (dict(track=dict(TRACK, zones=[dict(to=3.0)])), "track.zones.0.from", ""),
+    (dict(track=dict(TRACK, zones=[dict(to=3.0, **{"from": 4.0}, pad=2.0)])), "track.zones.0.to", "beyond"),
+    (dict(track=dict(TRACK, zones=[dict(to=5.0, **{"from": 4.0})])), "track.zones.0.from", "at least one"),
+    (dict(track=dict(TRACK, elements_per_bay=0)), "track.elements_per_bay", ""),
+    (dict(track=dict(TRACK, sleeper_gap=0.6)), "track.sleeper_gap", ""),
+])
+def test_bad_track_keys_are_refused(keys, where, words):
+    table = scenario_table([dict(position=-2.0, **TWO_MASS)], dt=1e-3, duration=0.3, bridge=DECK)
+    table.update({"track": TRACK})
+    for key, value in keys.items():
+        table[key] = dict(table.get(key, {}), **value) if key != "track" else value
+    with pytest.raises(ScenarioError) as err:
+        model_of(table)
+    assert where in str(err.value) and words in str(err.value)
