@@ -134,3 +134,69 @@ def test_bad_track_keys_are_refused(keys, where, words):
     with pytest.raises(ScenarioError) as err:
         model_of(table)
     assert where in str(err.value) and words in str(err.value)
+
+
+def _kinked_dip(path, angle: float, decay: float) -> None:
+    """A rail that dips towards a joint at x = 0 with a kink of total angle ``2 angle`` there
+    and no other: ``f = −angle · decay · e^(−|x|/decay)`` (slope ∓angle at the joint, fading to
+    level over a few ``decay``, m), tabulated finely (a point at the joint) as a local defect."""
+    side = np.geomspace(5.0 * decay, 1e-3, 500)
+    x = np.concatenate([-side, [0.0], side[::-1]])
+    np.savetxt(path, np.column_stack([x, -angle * decay * np.exp(-np.abs(x) / decay)]), delimiter=",",
+               header="x,f", comments="")
+
+
+def test_the_p2_force_of_a_dipped_joint_is_jenkins(tmp_path):
+    """A 1.5 t wheelset under an 8.5 t body (Hertz contact, R = 0.46 m) over a joint of total dip
+    angle 2α = 10 mrad in Zhai's track, mid-bay, at 20, 35 and 50 m/s. Jenkins's P2 (H. H.
+    Jenkins, J. E. Stephenson, G. A. Clayton, G. W. Morland, D. Lyon, The effect of track and
+    vehicle parameters on wheel/rail vertical dynamic forces, Railway Engineering Journal 3
+    (1974) 2–16):
+
+        P2 − P0 = 2α V √(M_u/(M_u+M_t)) [1 − C_t π / (4 √(K_t (M_u+M_t)))] √(K_t M_u)
+
+    with the track's equivalent stiffness, mass and damping taken from its own receptance H at
+    the joint (tikwrc.models.track, an independent sparse solve): K_t = 1/H(0), and M_t, C_t such
+    that K_t − ω² M_t + iω C_t is the track's dynamic stiffness 1/H(ω) at the P2 frequency, where
+    Re 1/H(ω) = ω² M_u (hand: 33.1 Hz, K_t = 96.5 MN/m, M_t = 726 kg, ζ = 0.053).
+
+    The crossing's P2 (the force low-passed at 100 Hz, its peak in the 20 ms after the joint,
+    less the force just before it, which the dip's gentle curvature has eased) is within 10 % of
+    the formula at every speed (measured −8.1, −8.7, −8.5 %), and grows with V as the formula does
+    (P2 − P0 over V constant to 2 %, measured 0.7 %)."""
+    from tikwrc.models.track import build_track
+    from tikwrc.output.results import lowpass
+
+    wheelset, body, angle, joint, dt = 1500.0, 8500.0, 0.005, -12.3, 1e-4
+    track = build_track(ZHAI_2004, 30.0, 4, -30.0)
+    frequencies = np.linspace(1.0, 120.0, 240)
+    dynamic = 1.0 / track.receptance(joint, np.concatenate([[1e-3], frequencies]))
+    k_t = dynamic[0].real
+    omega = 2.0 * np.pi * frequencies
+    gap = dynamic[1:].real - omega ** 2 * wheelset
+    k = int(np.flatnonzero(np.sign(gap[:-1]) != np.sign(gap[1:]))[0])
+    omega2 = omega[k] - gap[k] * (omega[k + 1] - omega[k]) / (gap[k + 1] - gap[k])
+    at_p2 = 1.0 / track.receptance(joint, np.array([omega2 / (2.0 * np.pi)]))[0]
+    m_t, c_t = (k_t - at_p2.real) / omega2 ** 2, at_p2.imag / omega2
+    assert omega2 / (2.0 * np.pi) == pytest.approx(33.1, abs=0.1)
+    assert m_t == pytest.approx(726.0, rel=2e-3)
+
+    csv = tmp_path / "dip.csv"
+    _kinked_dip(csv, angle, 3.0)
+    vehicle = dict(type="two_mass", position=-25.0, wheel_mass=wheelset, body_mass=body, suspension_stiffness=1e6,
+                   suspension_damping=2e4, contact_law="hertz", wheel_radius=0.46)
+    increments = []
+    for speed in (20.0, 35.0, 50.0):
+        table = scenario_table([vehicle], speed=speed, dt=dt, duration=26.0 / speed,
+                               bridge=dict(spans=[10.0], E=3.5e10, I=1.0, mass_per_length=10000.0,
+                                           elements_per_span=17),
+                               track=dict(approach=30.0, exit=3.0, model="ballasted"),
+                               irregularity=dict(kind="none", local_defects=[dict(path=str(csv), x=joint)]))
+        force = run(model_of(table)).history.wheel_force[:, 0]
+        at_joint = int(round((joint + 25.0) / speed / dt))
+        p2 = lowpass(force, dt, 100.0)[at_joint:at_joint + int(0.02 / dt)].max() - force[at_joint - 1]
+        jenkins = (2.0 * angle * speed * np.sqrt(wheelset / (wheelset + m_t))
+                   * (1.0 - c_t * np.pi / (4.0 * np.sqrt(k_t * (wheelset + m_t)))) * np.sqrt(k_t * wheelset))
+        assert p2 == pytest.approx(jenkins, rel=0.10), speed
+        increments.append(p2 / speed)
+    assert max(increments) / min(increments) - 1.0 < 0.02
