@@ -200,3 +200,42 @@ def test_the_p2_force_of_a_dipped_joint_is_jenkins(tmp_path):
         assert p2 == pytest.approx(jenkins, rel=0.10), speed
         increments.append(p2 / speed)
     assert max(increments) / min(increments) - 1.0 < 0.02
+
+
+#: TTB-2D (D. Cantero, github.com/DanielCanteroNTNU/TTB-2D, commit ebb0721), its default case
+#: (A01–A04: the Manchester benchmark car at 120 km/h, a 50 m simply supported span of E = 35 GPa,
+#: I = 51.3 m⁴, 69 t/m, 1 % Rayleigh damping on its first two modes, Zhai's track with ballast on
+#: the bridge, 30 m of track before the car and after the bridge, two rail and two beam elements
+#: to a sleeper bay, dt = 1 ms) on a smooth rail (Calc.Profile.Type = 0) and an undamped rail
+#: (Track.Rail.Damping.per = 0, as tikwrc's), run here in GNU Octave 7.3 (Debian bookworm) with
+#: three compatibility patches (B55: an empty index list concatenated as a row; round(x, n) as
+#: round(x·10ⁿ)/10ⁿ; fields → fieldnames). Its results: the midspan deflection's minimum (m) and
+#: the contact forces' extremes (N, compression) of the four wheels while on the bridge. (With
+#: its default 0.1 % rail damping: −5.412980e-4 m, 108,068.0 and 109,910.8 N.)
+TTB2D_MIDSPAN_MIN = -5.412931079e-4
+TTB2D_FORCE_ON_BRIDGE = (108070.4776, 109947.6356)
+
+
+def test_the_crossing_on_ballasted_track_is_ttb2ds():
+    """TTB-2D's default case on a smooth rail, here with the car's front axle 30 m before the
+    bridge on 57.6 m of track (TTB-2D's: the car stands on the track), the wheels on a stiff
+    linear contact spring (1e10 N/m, for TTB-2D's rigid contact), 83 beam elements: the
+    midspan deflection's peak within 2 % of TTB-2D's (measured −0.61 %), the contact forces'
+    extremes on the bridge within 2 % (measured +0.38 %, −0.47 %)."""
+    car = dict(type="car", position=-30.0, body_mass=32000.0, body_pitch_inertia=1.97e6, bogie_mass=2615.0,
+               bogie_pitch_inertia=1476.0, wheelset_mass=1813.0, primary_stiffness=2.4e6, primary_damping=8e3,
+               secondary_stiffness=0.86e6, secondary_damping=4e4, axle_spacing=2.56, bogie_spacing=19.0,
+               length=25.0, contact_stiffness=1e10)
+    table = scenario_table([car], speed=120 / 3.6, dt=1e-3, duration=3.1,
+                           bridge=dict(spans=[50.0], E=35e9, I=51.3, mass_per_length=69000.0, elements_per_span=83,
+                                       damping_ratio=0.01),
+                           track=dict(approach=57.6, exit=30.0, model="ballasted", elements_per_bay=2),
+                           output=dict(wheels=[0, 1, 2, 3]))
+    model = model_of(table)
+    history = run(model).history
+    x = model.system.axle_positions(history.t)
+    on_bridge = (x >= 0.0) & (x <= 50.0)
+    forces = np.asarray(history.wheel_force)[on_bridge]
+    assert history.displacement[:, 0].min() == pytest.approx(TTB2D_MIDSPAN_MIN, rel=0.02)
+    assert forces.min() == pytest.approx(TTB2D_FORCE_ON_BRIDGE[0], rel=0.02)
+    assert forces.max() == pytest.approx(TTB2D_FORCE_ON_BRIDGE[1], rel=0.02)
