@@ -125,6 +125,8 @@ def test_the_wide_band_is_the_beams_band_on_a_beam():
     (dict(track=dict(TRACK, zones=[dict(to=5.0, **{"from": 4.0})])), "track.zones.0.from", "at least one"),
     (dict(track=dict(TRACK, elements_per_bay=0)), "track.elements_per_bay", ""),
     (dict(track=dict(TRACK, sleeper_gap=0.6)), "track.sleeper_gap", ""),
+    (dict(output=dict(track_probes=[3.0, 40.0])), "output.track_probes[1]", "off the track"),
+    (dict(track=dict(approach=6.0), output=dict(track_probes=[3.0])), "output.track_probes", "modelled track"),
 ])
 def test_bad_track_keys_are_refused(keys, where, words):
     table = scenario_table([dict(position=-2.0, **TWO_MASS)], dt=1e-3, duration=0.3, bridge=DECK)
@@ -239,3 +241,35 @@ def test_the_crossing_on_ballasted_track_is_ttb2ds():
     assert history.displacement[:, 0].min() == pytest.approx(TTB2D_MIDSPAN_MIN, rel=0.02)
     assert forces.min() == pytest.approx(TTB2D_FORCE_ON_BRIDGE[0], rel=0.02)
     assert forces.max() == pytest.approx(TTB2D_FORCE_ON_BRIDGE[1], rel=0.02)
+
+
+def test_track_probes_balance_the_weight_at_rest_and_follow_the_direct_solver(tmp_path):
+    """A track probe at every sleeper of a 2 × 6 m track over the 12 m deck, the two-mass
+    vehicle standing on the approach at t = 0: each sleeper's pad, ballast and support carry
+    one force (statics: its masses at rest; 1e-9 of the weight), and the supports together the
+    vehicle's weight (1e-9). Then at every step the kernels' probes against the direct
+    solver's: 1e-8 of each quantity's peak (measured ≤ 2e-12). history.csv and summary.json
+    carry them."""
+    from tikwrc.output.runner import write_outputs
+
+    sleepers = list(np.arange(-6.0, 18.0 + 1e-9, 0.6))
+    table = scenario_table([dict(position=-2.0, **TWO_MASS)], dt=1e-3, duration=0.3, bridge=DECK,
+                           track=TRACK, output=dict(track_probes=sleepers))
+    model = model_of(table)
+    kernel = run(model)
+    at_rest = {name: values[0] for name, values in kernel.history.track().items()}
+    weight = float(np.sum(model.system.axle_static_load))
+    assert at_rest["support_force"].sum() == pytest.approx(weight, rel=1e-9)
+    assert np.abs(at_rest["pad_force"] - at_rest["support_force"]).max() < 1e-9 * weight
+    assert np.abs(at_rest["ballast_force"] - at_rest["support_force"]).max() < 1e-9 * weight
+    table["solver"]["linear_solver"] = "direct"
+    direct = run(model_of(table)).history.track()
+    for name, values in kernel.history.track().items():
+        assert np.abs(values - direct[name]).max() <= 1e-8 * np.abs(direct[name]).max(), name
+    write_outputs(kernel, tmp_path, plots=False)
+    header = (tmp_path / "history.csv").read_text().splitlines()[0].split(",")
+    assert "track_x3_pad_force" in header and "track_x-6_rail_displacement" in header
+    import json
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["track_model"] == "ballasted" and len(summary["track_probes"]) == len(sleepers)
+    assert summary["track_probes"][15]["pad_force_max"] == pytest.approx(float(kernel.history.track()["pad_force"][:, 15].max()))

@@ -401,7 +401,8 @@ def build(scenario: Scenario) -> Model:
         cg_tolerance=solver.cg_tolerance, cg_max_iterations=solver.cg_max_iterations,
         contact_max_iterations=solver.contact_max_iterations, preconditioner=solver.preconditioner,
         newton_tolerance=solver.newton_tolerance)
-    probes = default_probes(system, output.probes, output.wheels, output.moment_probes, output.shear_probes)
+    probes = default_probes(system, output.probes, output.wheels, output.moment_probes, output.shear_probes,
+                            output.track_probes)
     limit = _check_explicit(scenario, system, settings, keys) if solver.scheme in EXPLICIT_SCHEMES else None
     warnings = late + contact_period_warnings(scenario, system) + profile_warnings(scenario, system, steps * solver.dt)
     return Model(scenario=scenario, system=system, settings=settings, probes=probes, frequencies=freqs,

@@ -220,6 +220,8 @@ class OutputSpec:
     #: bending moment and shear force histories at the nodes nearest these x (m)
     moment_probes: tuple[float, ...] = ()
     shear_probes: tuple[float, ...] = ()
+    #: on a modelled track: the rail, sleeper and ballast at these x (m) (tikwrc.solve.recording.TrackProbes)
+    track_probes: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -989,7 +991,8 @@ def _parse_output(t: _Table) -> OutputSpec:
     every = t.integer("every", 1, low=1)
     envelopes = t.boolean("envelopes", False)
     spec = OutputSpec(probes=probes, wheels=tuple(wheels), every=every, envelopes=envelopes,
-                      moment_probes=t.numbers("moment_probes", ()), shear_probes=t.numbers("shear_probes", ()))
+                      moment_probes=t.numbers("moment_probes", ()), shear_probes=t.numbers("shear_probes", ()),
+                      track_probes=t.numbers("track_probes", ()))
     t.finish()
     return spec
 
@@ -1034,6 +1037,12 @@ def scenario_from_dict(data: dict, source: str = "<scenario>", overrides: tuple[
     output = _parse_output(table.table("output"))
     if track.model != "rigid":
         _check_modelled_track(table, track, bridge, solver, output)
+    elif output.track_probes:
+        raise table.error("output.track_probes", 'track probes need a modelled track (track.model = "ballasted")')
+    for j, x in enumerate(output.track_probes):
+        if not -track.approach <= x <= length + track.exit:
+            raise table.error(f"output.track_probes[{j}]", f"x = {x:g} m is off the track ({-track.approach:g} … "
+                                                           f"{length + track.exit:g} m)")
     table.finish()
     return Scenario(name=name, description=description, motion=scenario_motion, bridge=bridge, track=track,
                     vehicles=vehicles, trains=trains, irregularity=irregularity, solver=solver, output=output,

@@ -67,14 +67,15 @@ N_PAR = len(PARAMETERS)
 
 #: integer parameters ``ipar``: bridge DOFs, vehicle DOFs, axles, elements, probes, recorded
 #: wheels, profile terms, the PCG and contact-pass limits, the preconditioner, whether the
-#: banded preconditioner is exact, the profile's kind, a grid's points, the motions' segments
-#: and the rows of local defects (rail defects and wheel flats)
+#: banded preconditioner is exact, the profile's kind, a grid's points, the motions' segments,
+#: the rows of local defects (rail defects and wheel flats), the track probes' rows (after the
+#: bridge probes' in ``pn``/``pdof``) and their first history channel
 INT_PARAMETERS = ("n_bridge", "n_vehicle", "n_axles", "n_elements", "n_probes", "n_recorded", "n_terms",
                   "cg_max_iterations", "contact_max_iterations", "preconditioner", "exact_preconditioner",
-                  "profile_kind", "grid_points", "motion_segments", "n_defects")
+                  "profile_kind", "grid_points", "motion_segments", "n_defects", "n_track_rows", "track_channel")
 (IPAR_NB, IPAR_NV, IPAR_NAX, IPAR_NEL, IPAR_NPROBE, IPAR_NREC, IPAR_NTERMS, IPAR_CG_MAX,
  IPAR_CONTACT_MAX, IPAR_PRECOND, IPAR_EXACT_PRECOND, IPAR_PROFILE_MODE, IPAR_NGRID,
- IPAR_NSEGMENTS, IPAR_N_DEFECTS) = range(len(INT_PARAMETERS))
+ IPAR_NSEGMENTS, IPAR_N_DEFECTS, IPAR_N_TRACK_ROWS, IPAR_TRACK_CHANNEL) = range(len(INT_PARAMETERS))
 N_IPAR = len(INT_PARAMETERS)
 from tikwrc.base.registry import CONTACT_HERTZ, PRECOND_JACOBI, PRECOND_SGS  # noqa: E402,F401  (the kernels read them here)
 
@@ -132,21 +133,31 @@ def effect_channel(n_probes: int, n_recorded: int, n_moments: int, quantity: int
     return statistic_channel(n_probes, n_recorded, N_STATS) + quantity * n_moments + probe
 
 
-def history_channels(n_probes: int, n_recorded: int, n_moments: int = 0, n_shears: int = 0) -> int:
+#: a track probe row's channels: the weighted sum of its DOFs' displacements and velocities
+TRACK_CHANNELS = ("track_displacement", "track_velocity")
+TRACK_STRIDE = len(TRACK_CHANNELS)
+
+
+def history_channels(n_probes: int, n_recorded: int, n_moments: int = 0, n_shears: int = 0,
+                     n_track_rows: int = 0) -> int:
     """Channels per step: displacement and acceleration per probe, displacement, acceleration
     and contact force per recorded wheel, the per-step statistics, then the moment and shear
-    probes."""
-    return statistic_channel(n_probes, n_recorded, N_STATS) + n_moments + n_shears
+    probes, then displacement and velocity per track probe row."""
+    return statistic_channel(n_probes, n_recorded, N_STATS) + n_moments + n_shears + TRACK_STRIDE * n_track_rows
 
 
-def history_columns(n_probes: int, n_recorded: int, n_moments: int = 0, n_shears: int = 0) -> dict[str, slice | int]:
-    """Each history field's columns of ``hist``: a strided slice for the probe and wheel
+def history_columns(n_probes: int, n_recorded: int, n_moments: int = 0, n_shears: int = 0,
+                    n_track_rows: int = 0) -> dict[str, slice | int]:
+    """Each history field's columns of ``hist``: a strided slice for the probe, wheel and track
     channels, one column for a statistic, a slice for each load effect's probes."""
+    track0 = history_channels(n_probes, n_recorded, n_moments, n_shears)
     columns: dict[str, slice | int] = {
         "moment": slice(effect_channel(n_probes, n_recorded, n_moments, EFFECT_MOMENT, 0),
                         effect_channel(n_probes, n_recorded, n_moments, EFFECT_SHEAR, 0)),
         "shear": slice(effect_channel(n_probes, n_recorded, n_moments, EFFECT_SHEAR, 0),
                        effect_channel(n_probes, n_recorded, n_moments, EFFECT_SHEAR, n_shears))}
+    for k, name in enumerate(TRACK_CHANNELS):
+        columns[name] = slice(track0 + k, track0 + TRACK_STRIDE * n_track_rows, TRACK_STRIDE)
     for k, name in enumerate(PROBE_CHANNELS):
         columns[name] = slice(probe_channel(0, k), probe_channel(n_probes, 0), PROBE_STRIDE)
     for k, name in enumerate(WHEEL_CHANNELS):

@@ -47,11 +47,13 @@ from tikwrc.kernels.layout import (
     BAND_M,
     BST_FIRST_SEPARATION,
     IPAR_CONTACT_MAX,
+    IPAR_N_TRACK_ROWS,
     IPAR_NAX,
     IPAR_NB,
     IPAR_NPROBE,
     IPAR_NREC,
     IPAR_NV,
+    IPAR_TRACK_CHANNEL,
     PAR_A0,
     PAR_A1,
     PAR_A2,
@@ -75,6 +77,7 @@ from tikwrc.kernels.layout import (
     STAT_SEPARATED,
     STAT_UNLOADING,
     STAT_UNSETTLED,
+    TRACK_STRIDE,
     VV_C,
     VV_K,
     VV_M,
@@ -315,6 +318,16 @@ def record(S: ti.template(), b, s, t, cg_iterations, passes, unsettled, unconver
                 acc += S.pn[p, k] * S.a[b, S.pdof[p, k]]
         S.hist[b, s, probe_channel(p, PROBE_DISPLACEMENT)] = disp
         S.hist[b, s, probe_channel(p, PROBE_ACCELERATION)] = acc
+    if ti.static(S.wide):  # a modelled track's probe rows: displacement and velocity
+        for r in range(S.ipar[IPAR_N_TRACK_ROWS]):
+            row = n_probe + r
+            disp = 0.0
+            vel = 0.0
+            for k in ti.static(range(4)):
+                disp += S.pn[row, k] * S.u[b, S.pdof[row, k]]
+                vel += S.pn[row, k] * S.v[b, S.pdof[row, k]]
+            S.hist[b, s, S.ipar[IPAR_TRACK_CHANNEL] + TRACK_STRIDE * r] = disp
+            S.hist[b, s, S.ipar[IPAR_TRACK_CHANNEL] + TRACK_STRIDE * r + 1] = vel
     n_rec = S.ipar[IPAR_NREC]
     for j in range(n_rec):
         w = S.rec[j]

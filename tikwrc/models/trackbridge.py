@@ -25,7 +25,10 @@ import scipy.sparse as sp
 
 from tikwrc.models.beam import Beam, band_to_sparse, hermite_shape
 from tikwrc.models.bridge import OnBeam, Rayleigh
-from tikwrc.models.track import TrackOnBridge, TrackParameters, TrackZone, build_track_on_bridge
+from tikwrc.models.track import TrackOnBridge, TrackParameters, TrackZone, build_track_on_bridge, zone_scales
+
+#: rows of a track probe (see :meth:`TrackBridge.probe_rows`)
+TRACK_PROBE_ROWS = 5
 
 
 def _lower_band(matrix: sp.spmatrix, width: int) -> np.ndarray:
@@ -41,7 +44,8 @@ class TrackBridge(OnBeam):
     """The track over the bridge ``fe`` in one numbering (see the module docstring).
 
     ``rail_x`` (m) the rail's nodes, ``rail_dofs`` (nodes, 2) their deflection and slope DOFs;
-    ``sleeper_x`` (m), ``sleeper_dofs``, ``ballast_dofs`` per sleeper; ``beam_dofs`` (fe.n_dof,)
+    ``sleeper_x`` (m), ``sleeper_node`` (the rail node on it), ``sleeper_dofs``, ``ballast_dofs``
+    per sleeper, ``on_deck`` where the ballast rests on the beam; ``beam_dofs`` (fe.n_dof,)
     where each of the beam's DOFs went; the lower bands of K (supports applied as the beam's:
     identity), M (zero there), the track's dampers, and the beam's own K and M (Rayleigh's)."""
 
@@ -51,6 +55,7 @@ class TrackBridge(OnBeam):
     rail_x: np.ndarray
     rail_dofs: np.ndarray
     sleeper_x: np.ndarray
+    sleeper_node: np.ndarray
     sleeper_dofs: np.ndarray
     ballast_dofs: np.ndarray
     on_deck: np.ndarray
@@ -154,6 +159,38 @@ class TrackBridge(OnBeam):
         """The FE beam and ``vectors`` (this model's DOFs, …) restricted to its DOFs."""
         return self.fe, vectors[self.beam_dofs]
 
+    def layers(self) -> dict[str, np.ndarray]:
+        """Per sleeper, the (stiffness N/m, damping N·s/m) of its rail pad, its ballast and the
+        spring under its ballast mass — the subgrade's, or on the deck the deck spring's (the
+        ballast's own values: tikwrc.models.track.build_track_on_bridge) — zones applied."""
+        p = self.parameters
+        scale = zone_scales(self.sleeper_x, self.zones)
+        subgrade = np.stack([p.subgrade_stiffness * scale["subgrade"], p.subgrade_damping * scale["subgrade"]], axis=-1)
+        deck = np.broadcast_to([p.ballast_stiffness, p.ballast_damping], subgrade.shape)
+        return {"pad": np.stack([p.pad_stiffness * scale["pad"], p.pad_damping * scale["pad"]], axis=-1),
+                "ballast": np.stack([p.ballast_stiffness * scale["ballast"], p.ballast_damping * scale["ballast"]], axis=-1),
+                "support": np.where(self.on_deck[:, None], deck, subgrade)}
+
+    def probe_rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What a track probe at each ``x`` (m) reads, as rows of (DOFs, weights) (…, 4): the
+        rail at x, then at the sleeper nearest x the rail above it, the sleeper, its ballast
+        mass and what that rests on (the deck under it; nothing — the ground — off the bridge),
+        :data:`TRACK_PROBE_ROWS` rows a probe; and each probe's sleeper."""
+        x = np.asarray(x, dtype=float)
+        sleeper = np.array([int(np.argmin(np.abs(self.sleeper_x - xi))) for xi in x], dtype=np.int64)
+        dofs = np.zeros((len(x), TRACK_PROBE_ROWS, 4), dtype=np.int64)
+        weights = np.zeros((len(x), TRACK_PROBE_ROWS, 4))
+        _, dofs[:, 0], weights[:, 0] = self.coupling(x)
+        for row, single in ((1, self.rail_dofs[self.sleeper_node[sleeper], 0]), (2, self.sleeper_dofs[sleeper]),
+                            (3, self.ballast_dofs[sleeper])):
+            dofs[:, row] = single[:, None]
+            weights[:, row, 0] = 1.0
+        deck = self.on_deck[sleeper]
+        _, deck_dofs, deck_shape = self.deck_coupling(self.sleeper_x[sleeper])
+        dofs[:, 4] = np.where(deck[:, None], deck_dofs, 0)
+        weights[:, 4] = np.where(deck[:, None], deck_shape, 0.0)
+        return dofs.reshape(-1, 4), weights.reshape(-1, 4), sleeper
+
     def frequencies(self, count: int) -> np.ndarray:
         """The beam's own lowest ``count`` frequencies (Hz): Rayleigh's damping is fitted to
         them, the track's layers carrying their own dampers."""
@@ -194,11 +231,11 @@ def build_track_bridge(parameters: TrackParameters, beam: Beam, approach: float,
     n_nodes, n_s = len(track.x), len(track.sleeper_x)
     return TrackBridge(
         fe=beam, parameters=parameters, zones=tuple(zones), rail_x=track.x,
-        rail_dofs=new[:2 * n_nodes].reshape(n_nodes, 2), sleeper_x=track.sleeper_x,
+        rail_dofs=new[:2 * n_nodes].reshape(n_nodes, 2), sleeper_x=track.sleeper_x, sleeper_node=track.sleeper_node,
         sleeper_dofs=new[2 * n_nodes:2 * n_nodes + n_s], ballast_dofs=new[2 * n_nodes + n_s:n_t],
         on_deck=assembled.on_deck, beam_dofs=new[n_t:],
         k_band=_lower_band(k, width), m_band=_lower_band(m, width), c_band=_lower_band(c, width),
         beam_k_band=_lower_band(beam_k, width), beam_m_band=_lower_band(beam_m, width))
 
 
-__all__ = ["TrackBridge", "build_track_bridge"]
+__all__ = ["TRACK_PROBE_ROWS", "TrackBridge", "build_track_bridge"]

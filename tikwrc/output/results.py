@@ -33,7 +33,7 @@ from tikwrc.models.modal import is_modal
 from tikwrc.models.standards import en1990_max_frequency
 from tikwrc.models.statics import quasi_static_extremes
 from tikwrc.solve.guards import rail_scale
-from tikwrc.solve.recording import History
+from tikwrc.solve.recording import TRACK_QUANTITIES, History
 
 FILTER_ORDER = 4
 
@@ -251,7 +251,22 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
         contact_unsettled_steps=int(np.sum(history.unsettled)),
         spans=spans,
         wheels=wheels,
+        track_model=model.scenario.track.model,
+        track_probes=track_probe_extremes(history),
     )
+
+
+def track_probe_extremes(history: History) -> list[dict]:
+    """Per track probe: its x and its sleeper's, and each of its quantities' min and max over
+    the run (SI; forces compression positive)."""
+    track = history.probes.track
+    if track is None:
+        return []
+    values = history.track()
+    return [dict(x=float(x), sleeper_x=float(track.sleeper_x[j]),
+                 **{f"{name}_{end}": float(getattr(np, end)(values[name][:, j]))
+                    for name in TRACK_QUANTITIES for end in ("min", "max")})
+            for j, x in enumerate(track.x)]
 
 
 #: a wheel rising this many times what its rail, gap and springs account for left the linear range
@@ -276,7 +291,8 @@ def response_warnings(model: Model, history: History, static_deflection: float |
 
 
 def history_columns(history: History) -> tuple[list[str], list[np.ndarray]]:
-    """Column names and columns (views, not copies) of ``history.csv`` (SI units)."""
+    """Column names and columns of ``history.csv`` (SI units): views, not copies, but for the
+    track probes' quantities, which are computed from their rows."""
     names = ["t"]
     cols = [history.t]
     for j, label in enumerate(history.probes.labels):
@@ -289,6 +305,12 @@ def history_columns(history: History) -> tuple[list[str], list[np.ndarray]]:
         for j, x in enumerate(xs):
             names.append(f"x{float(x):g}_{quantity}")
             cols.append(getattr(history, quantity)[:, j])
+    if history.probes.track is not None:
+        values = history.track()
+        for j, x in enumerate(history.probes.track.x):
+            for name in TRACK_QUANTITIES:
+                names.append(f"track_x{float(x):g}_{name}")
+                cols.append(values[name][:, j])
     return names, cols
 
 

@@ -69,7 +69,7 @@ def simulate_direct(system: CoupledSystem, settings: SolverSettings, probes: Pro
 
     names = ("displacement", "acceleration", "wheel_displacement", "wheel_acceleration", "wheel_force",
              "force_min", "force_max", "separated", "cg_iterations", "contact_passes", "unsettled",
-             "cg_unconverged", "unloading", "force_max_axle")
+             "cg_unconverged", "unloading", "force_max_axle", "track_displacement", "track_velocity")
     rows: dict[str, list] = {name: [] for name in names}
 
     def keep(row: dict, passes: int, unsettled: bool) -> None:
@@ -77,7 +77,7 @@ def simulate_direct(system: CoupledSystem, settings: SolverSettings, probes: Pro
         for name in names:
             rows[name].append(row[name])
 
-    keep(recorder.row(0.0, u, a, status), 0, False)
+    keep(recorder.row(0.0, u, a, status, v=v), 0, False)
     bound = response_bound(system, [system.profile], settings.steps * settings.dt)
     diverged = None
     first_separation = None
@@ -130,7 +130,7 @@ def simulate_direct(system: CoupledSystem, settings: SolverSettings, probes: Pro
             contact_force = None
             if linearised:
                 contact_force = np.where(wheel, np.where(status, force, 0.0), system.axle_force)
-            keep(recorder.row(t, u, a, status, contact_force), passes, unsettled)
+            keep(recorder.row(t, u, a, status, contact_force, v=v), passes, unsettled)
             found = bound.violation({name: np.asarray(rows[name][-1:]) for name in names}, np.array([t]))
             if found:
                 diverged, done = found[1], step

@@ -64,7 +64,7 @@ class KernelArrays:
         return self.arrays[name] if self.on_host else self.arrays[name].to_numpy()
 
 
-def _unpack_chunk(hist: np.ndarray, counts: tuple[int, int, int, int]) -> dict[str, np.ndarray]:
+def _unpack_chunk(hist: np.ndarray, counts: tuple[int, int, int, int, int]) -> dict[str, np.ndarray]:
     """Split history channels (rows, channels) into named per-step arrays of the
     :class:`History` fields' dtypes (``counts``: :meth:`Probes.counts`)."""
     fields = history_fields(*counts)
@@ -72,7 +72,7 @@ def _unpack_chunk(hist: np.ndarray, counts: tuple[int, int, int, int]) -> dict[s
 
 
 def _initial_row(system: CoupledSystem, probes: Probes, state: InitialState) -> dict[str, np.ndarray]:
-    row: dict[str, Any] = Recorder(system, probes).row(0.0, state.u, state.a, state.in_contact)
+    row: dict[str, Any] = Recorder(system, probes).row(0.0, state.u, state.a, state.in_contact, v=state.v)
     row.update(cg_iterations=0, contact_passes=0, unsettled=False, cg_unconverged=False)
     return {k: np.asarray(v)[None] for k, v in row.items()}
 

@@ -143,7 +143,8 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
         # the modal block is not exact
         exact_preconditioner=int(blocks.exact and settings.preconditioner == "sgs" and not modal),
         profile_kind=mode, grid_points=grid.shape[1], motion_segments=motion.shape[1],
-        n_defects=len(system.defects.rail) + len(system.defects.flats)), L.INT_PARAMETERS, np.int32)
+        n_defects=len(system.defects.rail) + len(system.defects.flats), n_track_rows=probes.counts()[4],
+        track_channel=L.history_channels(*probes.counts()[:4])), L.INT_PARAMETERS, np.int32)
 
     vectors = {name: np.zeros((batch, n)) for name in L.VECTORS}
     axs = np.zeros((batch, system.n_axles, L.N_AXS), dtype=np.int32)
@@ -167,7 +168,7 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
         axs[i, :, L.AXS_PREV] = state.in_contact
     bst = np.zeros((batch, L.N_BST))
     bst[:, L.BST_FIRST_SEPARATION] = -1.0
-    n_ch = L.history_channels(len(probes.x), len(probes.wheels), len(probes.moment_ends), len(probes.shear_ends))
+    n_ch = L.history_channels(*probes.counts())
     if (len(probes.moment_ends) or len(probes.shear_ends)) and not effects:
         raise ValueError("moment and shear probes are recovered with the load effects (effects=True)")
     width = band_k.shape[1]  # half-bandwidth + 1
@@ -185,7 +186,9 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
         sptr=_pad(sprung.indptr if system.n_vehicle_dof else np.zeros(1), np.int32),
         scol=_pad(sprung.indices + nb, np.int32), sval=_pad(sprung.data, float),
         load=system.vehicle_loads(), dweight=dweight, axf=axf, axi=axi.astype(np.int32), motion=motion,
-        pn=p_shape, pdof=_pad(np.zeros((len(probes.x), 4)) if modal else p_dofs, np.int32),
+        pn=p_shape if probes.track is None else np.concatenate([p_shape, probes.track.weights]),
+        pdof=_pad(np.zeros((len(probes.x), 4)) if modal else p_dofs if probes.track is None
+                  else np.concatenate([p_dofs, probes.track.dofs]), np.int32),
         rec=_pad(probes.wheels, np.int32),
         prof=prof, grid=grid, dft=dft, fac=fac, dinv=dinv,
         delta=np.zeros((batch, nb, width)),

@@ -12,10 +12,63 @@ import numpy as np
 
 from tikwrc.models.system import CoupledSystem
 
+#: what a track probe reports, by name (SI; forces compression positive): the rail's deflection
+#: at the probe, its sleeper's and ballast mass's, and the forces in that sleeper's rail pad,
+#: ballast and the spring under the ballast (subgrade, or deck)
+TRACK_QUANTITIES = ("rail_displacement", "sleeper_displacement", "ballast_displacement", "pad_force",
+                    "ballast_force", "support_force")
+
+
+@dataclass(frozen=True)
+class TrackProbes:
+    """Probes on a modelled track: at each ``x`` (m) the rows of (DOFs, weights) that the
+    kernels record the displacement and velocity of (tikwrc.models.trackbridge's
+    ``probe_rows``: rail at x, rail over the nearest sleeper, sleeper, ballast, support), that
+    sleeper's x and the (stiffness, damping) of its pad, ballast and support, (n, 2) each."""
+
+    x: np.ndarray
+    sleeper_x: np.ndarray
+    dofs: np.ndarray
+    weights: np.ndarray
+    pad: np.ndarray
+    ballast: np.ndarray
+    support: np.ndarray
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.dofs)
+
+
+def track_probes(bridge, x: list[float] | tuple[float, ...] | np.ndarray) -> TrackProbes | None:
+    """The :class:`TrackProbes` at ``x`` (m) on a modelled track's ``bridge`` (None without any)."""
+    if not len(x):
+        return None
+    dofs, weights, sleeper = bridge.probe_rows(np.asarray(x, dtype=float))
+    layers = bridge.layers()
+    return TrackProbes(x=np.asarray(x, dtype=float), sleeper_x=bridge.sleeper_x[sleeper], dofs=dofs, weights=weights,
+                       pad=layers["pad"][sleeper], ballast=layers["ballast"][sleeper],
+                       support=layers["support"][sleeper])
+
+
+def track_response(probes: TrackProbes, displacement: np.ndarray, velocity: np.ndarray) -> dict[str, np.ndarray]:
+    """:data:`TRACK_QUANTITIES` (each (n_t, n_probes)) from the probe rows' recorded
+    ``displacement`` and ``velocity`` (n_t, rows): a spring–damper between rows a (above) and b
+    carries ``−k (u_a − u_b) − c (v_a − v_b)``, compression positive."""
+    u = np.asarray(displacement).reshape(len(displacement), -1, 5)
+    v = np.asarray(velocity).reshape(len(velocity), -1, 5)
+
+    def spring(layer: np.ndarray, above: int, below: int) -> np.ndarray:
+        return -layer[:, 0] * (u[..., above] - u[..., below]) - layer[:, 1] * (v[..., above] - v[..., below])
+
+    return {"rail_displacement": u[..., 0], "sleeper_displacement": u[..., 2], "ballast_displacement": u[..., 3],
+            "pad_force": spring(probes.pad, 1, 2), "ballast_force": spring(probes.ballast, 2, 3),
+            "support_force": spring(probes.support, 3, 4)}
+
 
 @dataclass(frozen=True)
 class Probes:
-    """Probe points on the bridge and the wheels whose histories are recorded."""
+    """Probe points on the bridge and the wheels whose histories are recorded (and, on a
+    modelled track, its probes)."""
 
     x: np.ndarray
     labels: tuple[str, ...]
@@ -26,6 +79,7 @@ class Probes:
     moment_x: np.ndarray = field(default_factory=lambda: np.zeros(0))
     shear_ends: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
     shear_x: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    track: TrackProbes | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "x", np.ascontiguousarray(self.x, dtype=float))
@@ -35,9 +89,10 @@ class Probes:
         for name in ("moment_x", "shear_x"):
             object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name), dtype=float))
 
-    def counts(self) -> tuple[int, int, int, int]:
-        """Displacement probes, recorded wheels, moment probes, shear probes."""
-        return len(self.x), len(self.wheels), len(self.moment_ends), len(self.shear_ends)
+    def counts(self) -> tuple[int, int, int, int, int]:
+        """Displacement probes, recorded wheels, moment probes, shear probes, track probe rows."""
+        return (len(self.x), len(self.wheels), len(self.moment_ends), len(self.shear_ends),
+                0 if self.track is None else self.track.n_rows)
 
 
 def effect_probe_ends(beam, x: list[float] | tuple[float, ...] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -54,9 +109,11 @@ def effect_probe_ends(beam, x: list[float] | tuple[float, ...] | np.ndarray) -> 
 
 def default_probes(system: CoupledSystem, extra_x: list[float] | tuple[float, ...] = (),
                    wheels: list[int] | tuple[int, ...] | None = None,
-                   moments: list[float] | tuple[float, ...] = (), shears: list[float] | tuple[float, ...] = ()) -> Probes:
+                   moments: list[float] | tuple[float, ...] = (), shears: list[float] | tuple[float, ...] = (),
+                   track: list[float] | tuple[float, ...] = ()) -> Probes:
     """Every span's midspan, then the extra probe points; the first axle unless told; the
-    moment and shear probes at the nodes nearest ``moments`` and ``shears`` (m)."""
+    moment and shear probes at the nodes nearest ``moments`` and ``shears`` (m); the track
+    probes at ``track`` (m, a modelled track's)."""
     mid = system.bridge.midspans
     labels = [f"midspan{i + 1}" for i in range(len(mid))]
     labels += [f"x{float(x):g}" for x in extra_x]
@@ -66,7 +123,7 @@ def default_probes(system: CoupledSystem, extra_x: list[float] | tuple[float, ..
     shear_ends, shear_x = effect_probe_ends(system.bridge.fe, shears)
     return Probes(x=np.concatenate([mid, np.asarray(extra_x, dtype=float)]), labels=tuple(labels),
                   wheels=np.asarray(chosen, dtype=np.int64), moment_ends=moment_ends, moment_x=moment_x,
-                  shear_ends=shear_ends, shear_x=shear_x)
+                  shear_ends=shear_ends, shear_x=shear_x, track=track_probes(system.bridge, track))
 
 
 @dataclass(frozen=True)
@@ -117,6 +174,17 @@ class History:
     #: at each shear probe, per step (empty without them)
     moment: np.ndarray = field(default_factory=lambda: np.zeros((1, 0)))
     shear: np.ndarray = field(default_factory=lambda: np.zeros((1, 0)))
+    #: the track probes' rows (see :class:`TrackProbes`): displacement (m) and velocity (m/s)
+    #: per step (empty without them); :meth:`track` names what they give
+    track_displacement: np.ndarray = field(default_factory=lambda: np.zeros((1, 0)))
+    track_velocity: np.ndarray = field(default_factory=lambda: np.zeros((1, 0)))
+
+    def track(self) -> dict[str, np.ndarray]:
+        """The track probes' :data:`TRACK_QUANTITIES`, each (n_t, n_track_probes) (empty
+        without track probes)."""
+        if self.probes.track is None:
+            return {name: np.zeros((len(self.t), 0)) for name in TRACK_QUANTITIES}
+        return track_response(self.probes.track, self.track_displacement, self.track_velocity)
 
     @property
     def steps(self) -> int:
@@ -151,9 +219,10 @@ class Recorder:
         self.probe_shape = shape
 
     def row(self, t: float, u: np.ndarray, a: np.ndarray, in_contact: np.ndarray,
-            contact_force: np.ndarray | None = None) -> dict[str, np.ndarray]:
+            contact_force: np.ndarray | None = None, v: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Probe and wheel values and the per-step statistics at time ``t`` (``contact_force``:
-        each axle's force where the springs' laws at ``u`` are not all of it — a contact damper)."""
+        each axle's force where the springs' laws at ``u`` are not all of it — a contact damper;
+        ``v``: the velocities, which the track probes need)."""
         sys_ = self.system
         disp = np.sum(self.probe_shape * u[self.probe_dofs], axis=1)
         acc = np.sum(self.probe_shape * a[self.probe_dofs], axis=1)
@@ -170,7 +239,15 @@ class Recorder:
         loaded = sys_.axle_static_load > 0.0
         unloading = np.max(1.0 - force[loaded] / sys_.axle_static_load[loaded], initial=-1e300)
         moment, shear = self.effects(x, force)
+        track = self.probes.track
+        track_u, track_v = np.zeros(0), np.zeros(0)
+        if track is not None:
+            if v is None:
+                raise ValueError("the track probes need the velocities")
+            track_u = np.sum(track.weights * u[track.dofs], axis=1)
+            track_v = np.sum(track.weights * v[track.dofs], axis=1)
         return dict(displacement=disp, acceleration=acc, moment=moment, shear=shear, wheel_displacement=w_disp[sel],
+                    track_displacement=track_u, track_velocity=track_v,
                     wheel_acceleration=w_acc[sel], wheel_force=force[sel],
                     force_min=force.min(initial=np.inf), force_max=force.max(initial=-np.inf),
                     force_max_axle=int(np.argmax(force)) if len(force) else 0,
@@ -190,12 +267,13 @@ def stack_history(t: np.ndarray, probes: Probes, rows: dict[str, np.ndarray], fi
 SPOOL_THRESHOLD = 64 * 1024 * 1024
 
 
-def history_fields(n_probes: int, n_wheels: int, n_moments: int = 0,
-                   n_shears: int = 0) -> dict[str, tuple[tuple[int, ...], type]]:
+def history_fields(n_probes: int, n_wheels: int, n_moments: int = 0, n_shears: int = 0,
+                   n_track_rows: int = 0) -> dict[str, tuple[tuple[int, ...], type]]:
     """Each field of a :class:`History` row: its shape after the time axis and its dtype."""
     f8, i8 = np.float64, np.int64
     return {"displacement": ((n_probes,), f8), "acceleration": ((n_probes,), f8),
             "moment": ((n_moments,), f8), "shear": ((n_shears,), f8),
+            "track_displacement": ((n_track_rows,), f8), "track_velocity": ((n_track_rows,), f8),
             "wheel_displacement": ((n_wheels,), f8), "wheel_acceleration": ((n_wheels,), f8),
             "wheel_force": ((n_wheels,), f8), "force_min": ((), f8), "force_max": ((), f8),
             "separated": ((), i8), "cg_iterations": ((), i8), "contact_passes": ((), i8),
@@ -203,10 +281,11 @@ def history_fields(n_probes: int, n_wheels: int, n_moments: int = 0,
             "force_max_axle": ((), i8)}
 
 
-def history_row_bytes(n_probes: int, n_wheels: int, n_moments: int = 0, n_shears: int = 0) -> int:
+def history_row_bytes(n_probes: int, n_wheels: int, n_moments: int = 0, n_shears: int = 0,
+                      n_track_rows: int = 0) -> int:
     """Bytes of one time step of one sample's history."""
     return sum(int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
-               for shape, dtype in history_fields(n_probes, n_wheels, n_moments, n_shears).values())
+               for shape, dtype in history_fields(n_probes, n_wheels, n_moments, n_shears, n_track_rows).values())
 
 
 class HistorySpool:
