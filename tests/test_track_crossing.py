@@ -27,10 +27,10 @@ def _deck() -> Beam:
     return build_beam([12.0], [3.5e10], [0.6], [10000.0], 20)
 
 
-@pytest.mark.parametrize("per_bay, width", [(4, 14), (2, 10)])
+@pytest.mark.parametrize("per_bay, width", [(4, 13), (2, 9)])
 def test_one_band_holds_the_track_on_the_bridge(per_bay, width):
     """Renumbered by position, the track and the beam are one band of half-bandwidth a bay's
-    DOFs + 2 (hand: 2 × per_bay rail DOFs, a sleeper, a ballast mass, a beam node's two); its
+    DOFs + 1 (hand: 2 × per_bay rail DOFs, a sleeper, a ballast mass, a beam node's two); its
     static solution under 100 kN at midspan is the natural numbering's (round-off), and a probe
     on the deck reads the beam's own deflection there."""
     beam = _deck()
@@ -273,3 +273,47 @@ def test_track_probes_balance_the_weight_at_rest_and_follow_the_direct_solver(tm
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["track_model"] == "ballasted" and len(summary["track_probes"]) == len(sleepers)
     assert summary["track_probes"][15]["pad_force_max"] == pytest.approx(float(kernel.history.track()["pad_force"][:, 15].max()))
+
+
+def test_slab_track_is_a_rail_on_its_pads():
+    """``model = "slab"``: the rail on its pads straight on the deck, on rigid ground off it.
+    Fastenings 0.1 m apart (pads scaled to keep Zhai's support per metre, 65 MN/m per 0.6 m), a
+    100 kN load on the rail 20 m before the bridge: the rail's deflection line within 1e-4 of
+    its peak of Winkler's closed form (k = k_pad / spacing; measured 1.4e-6: 0.1 m supports under
+    a rail whose characteristic length is 0.84 m are all but continuous). The band holds a bay's DOFs + 1
+    (hand: 2 × 4 rail DOFs, the beam node's two)."""
+    from tikwrc.models.track import winkler_deflection
+
+    params = ZHAI_2004.with_values(sleeper_spacing=0.1, pad_stiffness=ZHAI_2004.pad_stiffness / 6.0)
+    beam = build_beam([12.0], [3.5e10], [0.6], [10000.0], 120)
+    slab = build_track_bridge(params, beam, 40.0, 6.0, 4, model="slab")
+    assert slab.half_bandwidth == 11 and len(slab.sleeper_dofs) == 0
+    _, dofs, shape = slab.coupling(np.array([-20.0]))
+    load = np.zeros(slab.n_dof)
+    load[dofs[0]] -= 1e5 * shape[0]
+    u = spla.spsolve(band_to_sparse(slab.stiffness_band()).tocsc(), load)
+    near = np.abs(slab.rail_x + 20.0) <= 3.0
+    closed = winkler_deflection(slab.rail_x[near] + 20.0, 1e5, params.rail_EI, params.pad_stiffness / 0.1)
+    rail = u[slab.rail_dofs[near, 0]]
+    assert np.abs(rail - closed).max() < 1e-4 * np.abs(closed).max()
+
+
+def test_the_kernels_cross_slab_track_as_the_direct_solver():
+    """The two-mass vehicle over slab track with track probes: kernels against the direct
+    solver at every step (1e-8 of each peak; measured ≤ 2e-11), and at rest the pads under the
+    vehicle carry its weight (probes at every fastening; 1e-9)."""
+    fastenings = list(np.arange(-6.0, 18.0 + 1e-9, 0.6))
+    table = scenario_table([dict(position=-2.0, **TWO_MASS)], dt=1e-3, duration=0.5, bridge=DECK,
+                           track=dict(TRACK, model="slab"), output=dict(track_probes=fastenings))
+    model = model_of(table)
+    kernel = run(model).history
+    assert set(kernel.track()) == {"rail_displacement", "pad_force"}
+    weight = float(np.sum(model.system.axle_static_load))
+    assert kernel.track()["pad_force"][0].sum() == pytest.approx(weight, rel=1e-9)
+    table["solver"]["linear_solver"] = "direct"
+    direct = run(model_of(table)).history
+    for name in ("displacement", "acceleration", "wheel_force"):
+        a, b = np.asarray(getattr(kernel, name)), np.asarray(getattr(direct, name))
+        assert np.abs(a - b).max() <= 1e-8 * np.abs(b).max(), name
+    for name, values in kernel.track().items():
+        assert np.abs(values - direct.track()[name]).max() <= 1e-8 * np.abs(direct.track()[name]).max(), name

@@ -166,7 +166,8 @@ BRIDGE_MODELS = _choices("bridge model", "fe",
                          Choice("modal", "the FE beam's lowest modes"))
 TRACK_MODELS = _choices("track model", "rigid",
                         Choice("rigid", "a rigid rail off the bridge, the beam itself on it"),
-                        Choice("ballasted", "Zhai's rail on pads, sleepers and ballast, on the deck across the bridge"))
+                        Choice("ballasted", "Zhai's rail on pads, sleepers and ballast, on the deck across the bridge"),
+                        Choice("slab", "the rail on its pads straight on the deck (direct fastening), on rigid ground off it"))
 #: the wheel–rail contact laws (the kernels compare an axle's law with these codes)
 CONTACT_LINEAR, CONTACT_HERTZ = 0, 1
 CONTACT_LAWS = _choices("contact law", "linear",

@@ -330,7 +330,7 @@ def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge | TrackBridge, 
         # one beam: one fit, at its first two distinct frequencies, to the lowest of the spans'
         # ratios (EN 1991-2's lower bounds are the safe side)
         rayleigh = rayleigh_coefficients(min(b.damping_ratio), *f_pair)
-    if b.model == "fe" and scenario.track.model == "ballasted":
+    if b.model == "fe" and scenario.track.model != "rigid":
         tracked = _on_track(scenario, beam)
         return tracked, tracked.rayleigh_from_beam(rayleigh), freqs
     if b.model == "fe":
@@ -351,11 +351,11 @@ def build_bridge(scenario: Scenario) -> tuple[Beam | ModalBridge | TrackBridge, 
 
 
 def _on_track(scenario: Scenario, beam: Beam) -> TrackBridge:
-    """The beam under the scenario's ballasted track."""
+    """The beam under the scenario's modelled track."""
     track = scenario.track
     assert track.parameters is not None
     return build_track_bridge(track.parameters, beam, track.approach, track.exit, track.elements_per_bay,
-                              track.zones)
+                              track.zones, track.model)
 
 
 @pinned

@@ -84,10 +84,10 @@ class BridgeSpec:
 @dataclass(frozen=True)
 class TrackSpec:
     """``[track]``: lengths (m) of rail before and after the bridge, and what the rail rests
-    on: ``model`` "rigid" (a rigid rail off the bridge, the beam itself on it) or "ballasted"
-    (Zhai's track, :mod:`tikwrc.models.track`: ``parameters`` from a preset with any field
-    given as a key, ``elements_per_bay`` rail elements between sleepers, ``zones`` the
-    ``[[track.zones]]``)."""
+    on: ``model`` "rigid" (a rigid rail off the bridge, the beam itself on it), "ballasted"
+    (Zhai's track, :mod:`tikwrc.models.track`) or "slab" (the rail's pads straight on the deck):
+    ``parameters`` from a preset with any field given as a key, ``elements_per_bay`` rail
+    elements between sleepers (fastenings), ``zones`` the ``[[track.zones]]``."""
 
     approach: float = 30.0
     exit: float = 30.0
@@ -1038,7 +1038,8 @@ def scenario_from_dict(data: dict, source: str = "<scenario>", overrides: tuple[
     if track.model != "rigid":
         _check_modelled_track(table, track, bridge, solver, output)
     elif output.track_probes:
-        raise table.error("output.track_probes", 'track probes need a modelled track (track.model = "ballasted")')
+        raise table.error("output.track_probes", 'track probes need a modelled track (track.model = "ballasted" '
+                                                 'or "slab")')
     for j, x in enumerate(output.track_probes):
         if not -track.approach <= x <= length + track.exit:
             raise table.error(f"output.track_probes[{j}]", f"x = {x:g} m is off the track ({-track.approach:g} … "

@@ -2,7 +2,7 @@
 
 A beam's band has half-bandwidth 3, and :mod:`tikwrc.kernels.cg` carries its recurrences in
 registers, unrolled. A track across a bridge interleaves rail, sleeper, ballast and beam DOFs by
-position (:mod:`tikwrc.models.trackbridge`), which widens the band (w = 14 for Zhai's track with
+position (:mod:`tikwrc.models.trackbridge`), which widens the band (w = 13 for Zhai's track with
 four rail elements to a sleeper bay); these functions read w from the band array (``bkm``'s last axis is w + 1) and
 loop over it, the factor kept in memory. Layouts are the narrow band's: ``bkm[band, i, k] =
 A(i, i−k)``, ``fac[b, i, k] = L(i, i−k)`` (w zero rows past the last), ``dinv[b, i] = 1/D(i)``.

@@ -312,6 +312,7 @@ def build_track_on_bridge(parameters: TrackParameters, beam: Beam, approach: flo
     subgrade = zone_scales(track.sleeper_x, zones)["subgrade"]
     ground = sp.coo_matrix((-np.where(on_deck, subgrade, 0.0), (ballast, ballast)), shape=(n_t, n_t))
     _, dofs, shape = beam.coupling(track.sleeper_x[on_deck])
+    shape = np.where(np.abs(shape) < 1e-12, 0.0, shape)  # round-off of a sleeper on a beam node
     # each deck spring's b vector: +1 on its ballast mass, −N on the beam DOFs under it
     pairs = [(ballast[on_deck][j], dofs[j], shape[j]) for j in range(int(on_deck.sum()))]
 

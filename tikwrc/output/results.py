@@ -33,7 +33,7 @@ from tikwrc.models.modal import is_modal
 from tikwrc.models.standards import en1990_max_frequency
 from tikwrc.models.statics import quasi_static_extremes
 from tikwrc.solve.guards import rail_scale
-from tikwrc.solve.recording import TRACK_QUANTITIES, History
+from tikwrc.solve.recording import History
 
 FILTER_ORDER = 4
 
@@ -265,7 +265,7 @@ def track_probe_extremes(history: History) -> list[dict]:
     values = history.track()
     return [dict(x=float(x), sleeper_x=float(track.sleeper_x[j]),
                  **{f"{name}_{end}": float(getattr(np, end)(values[name][:, j]))
-                    for name in TRACK_QUANTITIES for end in ("min", "max")})
+                    for name in track.quantities for end in ("min", "max")})
             for j, x in enumerate(track.x)]
 
 
@@ -308,7 +308,7 @@ def history_columns(history: History) -> tuple[list[str], list[np.ndarray]]:
     if history.probes.track is not None:
         values = history.track()
         for j, x in enumerate(history.probes.track.x):
-            for name in TRACK_QUANTITIES:
+            for name in history.probes.track.quantities:
                 names.append(f"track_x{float(x):g}_{name}")
                 cols.append(values[name][:, j])
     return names, cols

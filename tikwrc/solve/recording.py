@@ -11,58 +11,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tikwrc.models.system import CoupledSystem
+from tikwrc.models.trackbridge import TrackProbes
 
-#: what a track probe reports, by name (SI; forces compression positive): the rail's deflection
-#: at the probe, its sleeper's and ballast mass's, and the forces in that sleeper's rail pad,
-#: ballast and the spring under the ballast (subgrade, or deck)
+#: what track probes can report, by name (SI; forces compression positive): the rail's
+#: deflection at the probe, its sleeper's and ballast mass's (ballasted track), and the forces in
+#: that sleeper's rail pad, ballast and the spring under the ballast (subgrade, or deck)
 TRACK_QUANTITIES = ("rail_displacement", "sleeper_displacement", "ballast_displacement", "pad_force",
                     "ballast_force", "support_force")
 
 
-@dataclass(frozen=True)
-class TrackProbes:
-    """Probes on a modelled track: at each ``x`` (m) the rows of (DOFs, weights) that the
-    kernels record the displacement and velocity of (tikwrc.models.trackbridge's
-    ``probe_rows``: rail at x, rail over the nearest sleeper, sleeper, ballast, support), that
-    sleeper's x and the (stiffness, damping) of its pad, ballast and support, (n, 2) each."""
-
-    x: np.ndarray
-    sleeper_x: np.ndarray
-    dofs: np.ndarray
-    weights: np.ndarray
-    pad: np.ndarray
-    ballast: np.ndarray
-    support: np.ndarray
-
-    @property
-    def n_rows(self) -> int:
-        return len(self.dofs)
-
-
 def track_probes(bridge, x: list[float] | tuple[float, ...] | np.ndarray) -> TrackProbes | None:
-    """The :class:`TrackProbes` at ``x`` (m) on a modelled track's ``bridge`` (None without any)."""
-    if not len(x):
-        return None
-    dofs, weights, sleeper = bridge.probe_rows(np.asarray(x, dtype=float))
-    layers = bridge.layers()
-    return TrackProbes(x=np.asarray(x, dtype=float), sleeper_x=bridge.sleeper_x[sleeper], dofs=dofs, weights=weights,
-                       pad=layers["pad"][sleeper], ballast=layers["ballast"][sleeper],
-                       support=layers["support"][sleeper])
-
-
-def track_response(probes: TrackProbes, displacement: np.ndarray, velocity: np.ndarray) -> dict[str, np.ndarray]:
-    """:data:`TRACK_QUANTITIES` (each (n_t, n_probes)) from the probe rows' recorded
-    ``displacement`` and ``velocity`` (n_t, rows): a spring–damper between rows a (above) and b
-    carries ``−k (u_a − u_b) − c (v_a − v_b)``, compression positive."""
-    u = np.asarray(displacement).reshape(len(displacement), -1, 5)
-    v = np.asarray(velocity).reshape(len(velocity), -1, 5)
-
-    def spring(layer: np.ndarray, above: int, below: int) -> np.ndarray:
-        return -layer[:, 0] * (u[..., above] - u[..., below]) - layer[:, 1] * (v[..., above] - v[..., below])
-
-    return {"rail_displacement": u[..., 0], "sleeper_displacement": u[..., 2], "ballast_displacement": u[..., 3],
-            "pad_force": spring(probes.pad, 1, 2), "ballast_force": spring(probes.ballast, 2, 3),
-            "support_force": spring(probes.support, 3, 4)}
+    """The :class:`~tikwrc.models.trackbridge.TrackProbes` at ``x`` (m) on a modelled track's
+    ``bridge`` (None without any)."""
+    return bridge.probes(np.asarray(x, dtype=float)) if len(x) else None
 
 
 @dataclass(frozen=True)
@@ -180,11 +141,11 @@ class History:
     track_velocity: np.ndarray = field(default_factory=lambda: np.zeros((1, 0)))
 
     def track(self) -> dict[str, np.ndarray]:
-        """The track probes' :data:`TRACK_QUANTITIES`, each (n_t, n_track_probes) (empty
-        without track probes)."""
+        """The track probes' quantities (of :data:`TRACK_QUANTITIES`: those their track has),
+        each (n_t, n_track_probes); empty without track probes."""
         if self.probes.track is None:
-            return {name: np.zeros((len(self.t), 0)) for name in TRACK_QUANTITIES}
-        return track_response(self.probes.track, self.track_displacement, self.track_velocity)
+            return {}
+        return self.probes.track.response(self.track_displacement, self.track_velocity)
 
     @property
     def steps(self) -> int:
