@@ -317,3 +317,29 @@ def test_the_kernels_cross_slab_track_as_the_direct_solver():
         assert np.abs(a - b).max() <= 1e-8 * np.abs(b).max(), name
     for name, values in kernel.track().items():
         assert np.abs(values - direct.track()[name]).max() <= 1e-8 * np.abs(direct.track()[name]).max(), name
+
+
+def test_a_transition_zone_reaches_the_crossing():
+    """``[[track.zones]]``: the approach's subgrade × 0.25 from −16 to −1 m (a soft embankment
+    ending at the abutment). The two-mass vehicle standing at −7.9 m: the rail's deflection under
+    it (track probe, t = 0) is the natural-numbering track's static deflection with the same zone
+    under the same load (tikwrc.models.track.build_track, an independent assembly without the
+    bridge 8 m away; 1e-6, measured 1.4e-7), and 1.737 times the plain track's within 1 %
+    (hand: Winkler's P β/2k goes as k^(−3/4); the series support 1/(1/65 + 1/137.75 + 1/19.375)
+    = 13.47 MN/m against 28.13; measured 1.736)."""
+    from tikwrc.models.track import TrackZone, build_track
+
+    zone = dict(pad=1.0, subgrade=0.25, **{"from": -16.0, "to": -1.0})
+    track = dict(TRACK, approach=16.0, zones=[zone])
+    deflections = {}
+    for name, keys in (("soft", track), ("plain", dict(TRACK, approach=16.0))):
+        table = scenario_table([dict(position=-7.9, **TWO_MASS)], dt=1e-3, duration=0.6, bridge=DECK, track=keys,
+                               output=dict(track_probes=[-7.9]))
+        model = model_of(table)
+        history = run(dataclasses.replace(model, settings=dataclasses.replace(model.settings, steps=1))).history
+        deflections[name] = history.track()["rail_displacement"][0, 0]
+    load = float(model.system.axle_static_load[0])
+    alone = build_track(ZHAI_2004, 34.2, 4, -16.0, (TrackZone(-16.0, -1.0, (("pad", 1.0), ("subgrade", 0.25))),))
+    expected = alone.static_deflection(-7.9, load)[alone.node_at(-7.9)]
+    assert deflections["soft"] == pytest.approx(expected, rel=1e-6)
+    assert deflections["soft"] / deflections["plain"] == pytest.approx(1.737, rel=0.01)
