@@ -10,9 +10,9 @@ one beam: the rail's EI and mass are twice one rail's, and a sleeper is whole.
 
 This module assembles the track's K, M, C and answers what a track engineer checks first: the
 static deflection under a wheel load, the receptance (rail displacement per unit harmonic
-force) and the frequencies of the periodic cell that set its resonances. The coupled crossing
-(the wheels on this rail, the track on the bridge) is not yet in the kernels: the scenario's
-``[track]`` keeps the rigid rail.
+force) and the frequencies of the periodic cell that set its resonances. The crossing on it
+(``[track] model = "ballasted"``) renumbers this assembly into one band:
+:mod:`tikwrc.models.trackbridge`.
 """
 
 from __future__ import annotations
