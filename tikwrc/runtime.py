@@ -22,6 +22,8 @@ from tikwrc.base.registry import BACKENDS
 _log = logging.getLogger(__name__)
 _state: dict[str, str] = {}
 _exit_lock: list = []
+#: the exit hooks registered (once per process)
+_exit_hooks: list = []
 
 ARCHES = BACKENDS.names
 
@@ -272,6 +274,11 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
         options["cpu_max_num_threads"] = int(cpu_threads)
     banner = io.StringIO()
     failures = []
+    # registered before the first try: a ti.init that fails part-way may leave a program that
+    # writes the cache's metadata as the process ends, which must take its turn too
+    if _lock_until_exit not in _exit_hooks:
+        atexit.register(_lock_until_exit)
+        _exit_hooks.append(_lock_until_exit)
     for backend in candidates:
         try:
             with contextlib.redirect_stdout(banner), _cache_lock():
@@ -289,7 +296,6 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
         # Vulkan's f64 support depends on the device; Taichi would silently demote to f32 elsewhere
         _log.warning("Vulkan backend: f64 arithmetic requires device support (shaderFloat64)")
     _state.update(requested=arch, arch=actual)
-    atexit.register(_lock_until_exit)
     return actual
 
 
