@@ -343,3 +343,51 @@ def test_a_transition_zone_reaches_the_crossing():
     expected = alone.static_deflection(-7.9, load)[alone.node_at(-7.9)]
     assert deflections["soft"] == pytest.approx(expected, rel=1e-6)
     assert deflections["soft"] / deflections["plain"] == pytest.approx(1.737, rel=0.01)
+
+
+CHAIN_ON_TRACK = """
+name = "two spans that differ, on ballasted track"
+speed = 20.0
+[bridge]
+spans = [10.0, 12.0]
+E = 3.5e10
+I = 0.6
+mass_per_length = 10000.0
+elements_per_span = 20
+damping_ratio = [0.02, 0.01]
+[track]
+model = "ballasted"
+approach = 6.0
+exit = 4.0
+[[vehicles]]
+type = "sprung_mass"
+position = -2.0
+mass = 5750.0
+contact_stiffness = 1.595e6
+[solver]
+dt = 0.001
+"""
+
+
+def test_the_commands_take_a_track(tmp_path):
+    """validate names the track's model, rail elements, DOFs and half-bandwidth; modes runs on
+    the beam under it with the beam's own span-by-span Rayleigh damping (a chain of two spans
+    that differ: the run's arrays over the track's DOFs restricted to the beam's), its first
+    frequency the bare beam's."""
+    from click.testing import CliRunner
+
+    from tikwrc.cli import main
+    from tikwrc.config.model import build
+    from tikwrc.config.scenario import load_scenario
+
+    path = tmp_path / "chain.toml"
+    path.write_text(CHAIN_ON_TRACK)
+    bridge = build(load_scenario(path)).system.bridge
+    result = CliRunner().invoke(main, ["validate", str(path)])
+    assert result.exit_code == 0, result.output
+    assert (f"track: ballasted, {bridge.n_elements} rail elements from -6 to 25.8 m, {bridge.n_dof:,} DOFs with "
+            f"the beam's (half-bandwidth 13)") in result.output
+    result = CliRunner().invoke(main, ["modes", str(path), "--out", str(tmp_path / "modes")])
+    assert result.exit_code == 0, result.output
+    first = float(next(line for line in result.output.splitlines() if line.strip().startswith("1 ")).split()[1])
+    assert first == pytest.approx(bridge.fe.frequencies(1)[0], rel=1e-4)

@@ -183,6 +183,7 @@ def run(obj: dict | None, scenario: str, out_dir: Path | None, overrides: tuple[
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario value.")
 def validate(scenario: str, overrides: tuple[str, ...]) -> None:
     """Check SCENARIO and print what it would run, without running it."""
+    from tikwrc.models.bridge import is_wide
     from tikwrc.models.modal import is_modal
 
     model, path = _load(scenario, overrides)
@@ -192,7 +193,11 @@ def validate(scenario: str, overrides: tuple[str, ...]) -> None:
     reduced = f", reduced to {bridge.n_modes} modes (up to {bridge.omega[-1] / (2 * np.pi):.4g} Hz)" \
         if is_modal(bridge) else ""
     click.echo(f"  bridge: {len(bridge.span_lengths)} span(s), {bridge.length:g} m, "
-               f"{bridge.n_elements} elements{reduced}; f = {', '.join(f'{f:.3f}' for f in model.frequencies[:3])} Hz")
+               f"{bridge.fe.n_elements} elements{reduced}; f = {', '.join(f'{f:.3f}' for f in model.frequencies[:3])} Hz")
+    if is_wide(bridge):
+        click.echo(f"  track: {model.scenario.track.model}, {bridge.n_elements} rail elements from "
+                   f"{bridge.rail_x[0]:g} to {bridge.rail_x[-1]:g} m, {bridge.n_dof:,} DOFs with the beam's "
+                   f"(half-bandwidth {bridge.half_bandwidth})")
     click.echo(f"  vehicles: {len(sys_.vehicles)}, axles: {sys_.n_axles}, DOFs: {sys_.n_dof}")
     click.echo(f"  {model.settings.steps} steps of {model.settings.dt:g} s ({model.duration:g} s), "
                f"scheme {model.settings.scheme}, {model.scenario.bridge.mass} mass")
@@ -471,9 +476,9 @@ def modes(scenario: str, overrides: tuple[str, ...], count: int | None, out_dir:
     needed = en1990_max_frequency(fe.frequencies(3) if modal else model.frequencies)
     if not modal:
         try:
-            bridge = modal_bridge(fe, count, None if count else needed, rayleigh=system.rayleigh)
+            bridge = modal_bridge(fe, count, None if count else needed, rayleigh=bridge.fe_rayleigh(system.rayleigh))
             if count is None and bridge.n_modes < MODES_AT_LEAST:
-                bridge = modal_bridge(fe, MODES_AT_LEAST, rayleigh=system.rayleigh)
+                bridge = modal_bridge(fe, MODES_AT_LEAST, rayleigh=system.bridge.fe_rayleigh(system.rayleigh))
         except ModalError as err:
             _fail(f"{path}: --count: {err}")
     freqs = bridge.omega / (2 * np.pi)

@@ -252,6 +252,10 @@ class Beam:
         """The FE beam and ``vectors`` (DOFs, …) as its DOF values: the beam itself."""
         return self, vectors
 
+    def fe_rayleigh(self, rayleigh: Rayleigh) -> Rayleigh:
+        """The run's Rayleigh (α, β) as this beam's: themselves."""
+        return rayleigh
+
     def influence_extent(self, displacement: np.ndarray, tolerance: float) -> tuple[float, float]:
         """x range (m) where the nodal deflections of ``displacement`` exceed ``tolerance`` of
         their peak, widened by an element (empty, hi < lo, where none does)."""

@@ -89,6 +89,8 @@ class Bridge(Protocol):
 
     def as_fe(self, vectors: np.ndarray): ...  # (FE beam, the vectors as its nodal values)
 
+    def fe_rayleigh(self, rayleigh: Rayleigh) -> Rayleigh: ...  # the run's (α, β) as the FE beam's
+
     def frequencies(self, count: int) -> np.ndarray: ...  # Hz, the lowest ``count``
 
 

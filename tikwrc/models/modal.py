@@ -145,6 +145,10 @@ class ModalBridge(OnBeam):
         """The FE beam and modal ``vectors`` (modes, …) as its nodal values ``Φ vectors``."""
         return self.fe, self.shapes @ vectors
 
+    def fe_rayleigh(self, rayleigh: Rayleigh) -> Rayleigh:
+        """The run's Rayleigh (α, β): the FE beam's already (numbers, or arrays over its DOFs)."""
+        return rayleigh
+
     def frequencies(self, count: int) -> np.ndarray:
         """The ``count`` lowest natural frequencies (Hz)."""
         return self.omega[:count] / (2.0 * np.pi)

@@ -176,6 +176,11 @@ class TrackBridge(OnBeam):
                 out.append(spread)
         return out[0], out[1]
 
+    def fe_rayleigh(self, rayleigh: Rayleigh) -> Rayleigh:
+        """This model's Rayleigh (α, β) as the beam's: arrays restricted to its DOFs."""
+        alpha, beta = (r if np.ndim(r) == 0 else np.asarray(r)[self.beam_dofs] for r in rayleigh)
+        return alpha, beta
+
     def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rail element, local coordinate ξ (m) and an on-track mask of positions ``x`` (m);
         element -1 beyond the track's ends (rigid rail)."""
