@@ -81,7 +81,7 @@ def test_the_kernels_carry_moving_forces_over_the_track_as_a_direct_newmark_solv
 def test_the_kernels_cross_the_track_as_the_direct_solver(vehicles, extra):
     """Vehicles on the ballasted track from the approach over the bridge: the kernels' PCG on the
     wide band against scipy's sparse LU of every contact pass, at every step: 1e-8 of each
-    history's peak (measured ≤ 1e-11 on displacements, ≤ 2e-10 on forces, ≤ 2e-9 on
+    history's peak (measured ≤ 1e-11 on displacements, ≤ 2e-10 on forces, ≤ 4e-9 on
     accelerations; the Hertz wheel leaves the rail after the dip and lands again)."""
     table = scenario_table(vehicles, dt=1e-3, duration=0.5, bridge=DECK, track=dict(TRACK, approach=16.0), **extra)
     kernel = run(model_of(table)).history
@@ -102,7 +102,7 @@ class _WideBeam(Beam):
 def test_the_wide_band_is_the_beams_band_on_a_beam():
     """The mixed vehicles (a gap, a moving force, a sprung load) over the 4.1 beam: the wide
     band's loops against the beam's unrolled registers, same iterations, every history to 1e-8
-    of its peak (measured 5e-12 on displacements, 5e-10 on accelerations)."""
+    of its peak (measured 1e-11 on displacements, 5e-10 on accelerations)."""
     model = model_of(scenario_table(MIXED, duration=1.5, irregularity=SINE))
     beam = model.system.bridge
     wide = _WideBeam(**{f.name: getattr(beam, f.name) for f in dataclasses.fields(beam)})
@@ -248,7 +248,7 @@ def test_track_probes_balance_the_weight_at_rest_and_follow_the_direct_solver(tm
     vehicle standing on the approach at t = 0: each sleeper's pad, ballast and support carry
     one force (statics: its masses at rest; 1e-9 of the weight), and the supports together the
     vehicle's weight (1e-9). Then at every step the kernels' probes against the direct
-    solver's: 1e-8 of each quantity's peak (measured ≤ 2e-12). history.csv and summary.json
+    solver's: 1e-8 of each quantity's peak (measured ≤ 3e-12). history.csv and summary.json
     carry them."""
     from tikwrc.output.runner import write_outputs
 

@@ -75,8 +75,8 @@ def advance(model: ModelPack, vehicles: VehiclesPack, axles: AxlesPack, rail: Ra
     axle), ``effects`` the load effects' extremes (:mod:`tikwrc.kernels.effects`, FE bridge),
     ``linearised`` the contact laws' linearisation each step (a Hertz law or a contact damper;
     without, every spring is kH and only the linear law's code is compiled), ``defects`` the
-    local rail defects and wheel flats, ``wide`` the banded operations of any half-bandwidth
-    (:mod:`tikwrc.kernels.band`: a track under the wheels; without, the beam's unrolled ones).
+    local rail defects and wheel flats, ``wide`` (a half-bandwidth, or 0) the banded operations of
+    that half-bandwidth (:mod:`tikwrc.kernels.band`: a track under the wheels; 0: the beam's).
     """
     S = ti.static(namespace((model, vehicles, axles, rail, state, work, history), modal, effects, linearised,
                             defects, wide))

@@ -3,10 +3,12 @@
 A beam's band has half-bandwidth 3, and :mod:`tikwrc.kernels.cg` carries its recurrences in
 registers, unrolled. A track across a bridge interleaves rail, sleeper, ballast and beam DOFs by
 position (:mod:`tikwrc.models.trackbridge`), which widens the band (w = 13 for Zhai's track with
-four rail elements to a sleeper bay); these functions read w from the band array (``bkm``'s last axis is w + 1) and
-loop over it, the factor kept in memory. Layouts are the narrow band's: ``bkm[band, i, k] =
-A(i, i−k)``, ``fac[b, i, k] = L(i, i−k)`` (w zero rows past the last), ``dinv[b, i] = 1/D(i)``.
-Compiled only into the kernel variant of a wide band (``S.wide``).
+four rail elements to a sleeper bay). The kernel variant of a wide band is compiled for its
+half-bandwidth w (``S.wide``, the compile-time w; 0 for the narrow band): the rows that the band
+reaches whole run loops unrolled over w, the current row's terms in registers; the first and
+last w rows, which it reaches in part, run the same arithmetic in loops bounded at run time.
+Layouts are the narrow band's: ``bkm[band, i, k] = A(i, i−k)``, ``fac[b, i, k] = L(i, i−k)``
+(w zero rows past the last), ``dinv[b, i] = 1/D(i)``.
 """
 
 import taichi as ti
@@ -15,16 +17,11 @@ from tikwrc.kernels.layout import BAND_KHAT, IPAR_NB
 
 
 @ti.func
-def half_bandwidth(S: ti.template()):
-    return S.bkm.shape[2] - 1
-
-
-@ti.func
 def wide_row(S: ti.template(), band, b, i, src: ti.template()):
     """Row ``i`` of ``A src`` for the symmetric lower band ``S.bkm[band]``: the row's lower
-    entries and, by symmetry, the column below its diagonal."""
+    entries and, by symmetry, the column below its diagonal (any row)."""
     nb = S.ipar[IPAR_NB]
-    w = half_bandwidth(S)
+    w = ti.static(S.wide)
     s = S.bkm[band, i, 0] * src[b, i]
     for k in range(1, ti.min(w, i) + 1):
         s += S.bkm[band, i, k] * src[b, i - k]
@@ -34,11 +31,34 @@ def wide_row(S: ti.template(), band, b, i, src: ti.template()):
 
 
 @ti.func
+def inner_row(S: ti.template(), band, b, i, src: ti.template()):
+    """:func:`wide_row` for a row the band reaches whole (w ≤ i < nb − w), unrolled."""
+    w = ti.static(S.wide)
+    s = S.bkm[band, i, 0] * src[b, i]
+    for k in ti.static(range(1, w + 1)):
+        s += S.bkm[band, i, k] * src[b, i - k] + S.bkm[band, i + k, k] * src[b, i + k]
+    return s
+
+
+@ti.func
+def band_row(S: ti.template(), band, b, i, src: ti.template()):
+    """Row ``i`` of ``A src``, unrolled where the band reaches the row whole."""
+    nb = S.ipar[IPAR_NB]
+    w = ti.static(S.wide)
+    s = 0.0
+    if i >= w and i < nb - w:
+        s = inner_row(S, band, b, i, src)
+    else:
+        s = wide_row(S, band, b, i, src)
+    return s
+
+
+@ti.func
 def wide_product(S: ti.template(), band, src: ti.template(), dst: ti.template(), b):
     """``dst = A src`` over the bridge rows; returns ``srcᵀ A src``."""
     energy = 0.0
     for i in range(S.ipar[IPAR_NB]):
-        s = wide_row(S, band, b, i, src)
+        s = band_row(S, band, b, i, src)
         dst[b, i] = s
         energy += s * src[b, i]
     return energy
@@ -47,12 +67,13 @@ def wide_product(S: ti.template(), band, src: ti.template(), dst: ti.template(),
 @ti.func
 def wide_factor_and_forward(S: ti.template(), b, rhs: ti.template(), delta: ti.template()):
     """LDLᵀ of the band ``K̂ + delta`` (the wheels' terms in ``delta``) and, in the same
-    pass, the forward sweep ``L y = rhs`` in place. Row i's ``D(i−k) L(i, i−k)`` are formed in
-    ``fac[b, i, k]`` from the farthest column in, then scaled to L."""
+    pass, the forward sweep ``L y = rhs`` in place. Row i's ``D(i−k) L(i, i−k)`` are formed from
+    the farthest column in (in ``fac[b, i, k]`` for the first w rows, in registers after), then
+    scaled to L."""
     nb = S.ipar[IPAR_NB]
-    w = half_bandwidth(S)
-    for i in range(nb):
-        reach = ti.min(w, i)
+    w = ti.static(S.wide)
+    for i in range(ti.min(w, nb)):
+        reach = i
         for j in range(reach):
             k = reach - j
             u = S.bkm[BAND_KHAT, i, k] + delta[b, i, k]
@@ -69,15 +90,38 @@ def wide_factor_and_forward(S: ti.template(), b, rhs: ti.template(), delta: ti.t
             S.fac[b, i, k] = lower
         S.dinv[b, i] = 1.0 / d
         rhs[b, i] = y
+    for i in range(w, nb):
+        terms = ti.Vector([0.0] * (w + 1), dt=ti.f64)
+        for j in ti.static(range(w)):
+            k = ti.static(w - j)
+            u = S.bkm[BAND_KHAT, i, k] + delta[b, i, k]
+            for m in ti.static(range(k + 1, w + 1)):
+                u -= S.fac[b, i - k, m - k] * terms[m]
+            terms[k] = u
+        d = S.bkm[BAND_KHAT, i, 0] + delta[b, i, 0]
+        y = rhs[b, i]
+        for k in ti.static(range(1, w + 1)):
+            lower = terms[k] * S.dinv[b, i - k]
+            d -= lower * terms[k]
+            y -= lower * rhs[b, i - k]
+            S.fac[b, i, k] = lower
+        S.dinv[b, i] = 1.0 / d
+        rhs[b, i] = y
 
 
 @ti.func
 def wide_forward(S: ti.template(), b, vec: ti.template()):
     """``L y = vec`` over the bridge DOFs, in place."""
-    w = half_bandwidth(S)
-    for i in range(S.ipar[IPAR_NB]):
+    nb = S.ipar[IPAR_NB]
+    w = ti.static(S.wide)
+    for i in range(ti.min(w, nb)):
         y = vec[b, i]
-        for k in range(1, ti.min(w, i) + 1):
+        for k in range(1, i + 1):
+            y -= S.fac[b, i, k] * vec[b, i - k]
+        vec[b, i] = y
+    for i in range(w, nb):
+        y = vec[b, i]
+        for k in ti.static(range(1, w + 1)):
             y -= S.fac[b, i, k] * vec[b, i - k]
         vec[b, i] = y
 
@@ -87,14 +131,18 @@ def wide_backward(S: ti.template(), b, src: ti.template(), vec: ti.template()):
     """``D Lᵀ x = y`` over the bridge DOFs, in place; returns ``Σ K̂_ii x_i²`` and
     ``Σ src_i x_i`` over them."""
     nb = S.ipar[IPAR_NB]
-    w = half_bandwidth(S)
+    w = ti.static(S.wide)
     zz = 0.0
     rz = 0.0
     for j in range(nb):
         i = nb - 1 - j
         z = vec[b, i] * S.dinv[b, i]
-        for k in range(1, ti.min(w, nb - 1 - i) + 1):
-            z -= S.fac[b, i + k, k] * vec[b, i + k]
+        if i < nb - w:
+            for k in ti.static(range(1, w + 1)):
+                z -= S.fac[b, i + k, k] * vec[b, i + k]
+        else:
+            for k in range(1, nb - i):
+                z -= S.fac[b, i + k, k] * vec[b, i + k]
         vec[b, i] = z
         zz += S.dweight[i] * z * z
         rz += src[b, i] * z
@@ -116,7 +164,6 @@ def wide_add_pair(S: ti.template(), b, w, e, weight, delta: ti.template()):
 @ti.func
 def wide_clear_rows(S: ti.template(), b, e, delta: ti.template()):
     """Zero ``delta``'s rows at element ``e``'s DOFs (every pair term lands in one of them)."""
-    w = half_bandwidth(S)
     for p in ti.static(range(4)):
-        for k in range(w + 1):
+        for k in ti.static(range(S.wide + 1)):
             delta[b, S.edof[e, p], k] = 0.0

@@ -22,7 +22,7 @@ a2 v_n − a3 a_n`` and ``v_{n+1} = v_n + a6 a_n + a7 a_{n+1}``.
 
 import taichi as ti
 
-from tikwrc.kernels.band import wide_row
+from tikwrc.kernels.band import band_row
 from tikwrc.kernels.cg import pcg, structural_product
 from tikwrc.kernels.contact import (
     add_contact_residual,
@@ -192,10 +192,10 @@ def predictor_residual(S: ti.template(), b, hht: ti.template()):
             S.t[b, i] = s_m
             S.q[b, i] = s_c
         for i in range(nb):
-            value = -(wide_row(S, BAND_K, b, i, S.x) + wide_row(S, BAND_M, b, i, S.t)
-                      + wide_row(S, BAND_C, b, i, S.q))
+            value = -(band_row(S, BAND_K, b, i, S.x) + band_row(S, BAND_M, b, i, S.t)
+                      + band_row(S, BAND_C, b, i, S.q))
             if ti.static(hht):
-                value += hht_carry(S, b, i, wide_row(S, BAND_M, b, i, S.a))
+                value += hht_carry(S, b, i, band_row(S, BAND_M, b, i, S.a))
             S.h[b, i] = value
             S.r[b, i] = value
             S.z[b, i] = value
