@@ -391,3 +391,22 @@ def test_the_commands_take_a_track(tmp_path):
     assert result.exit_code == 0, result.output
     first = float(next(line for line in result.output.splitlines() if line.strip().startswith("1 ")).split()[1])
     assert first == pytest.approx(bridge.fe.frequencies(1)[0], rel=1e-4)
+
+
+def test_a_band_too_wide_to_unroll_runs_as_the_direct_solver():
+    """2.5 m beam elements under 0.15 m rail elements make the band 47 wide, past
+    tikwrc.kernels.band.MAX_UNROLLED: its loops run bounded at run time throughout (compiled in
+    seconds, not minutes), and the crossing matches the direct solver's (1e-8; measured 6e-12)."""
+    from tikwrc.kernels.band import MAX_UNROLLED
+
+    table = scenario_table([dict(position=-2.0, **TWO_MASS)], dt=1e-3, duration=0.3,
+                           bridge=dict(spans=[25.0], E=2.87e9, I=2.9, mass_per_length=2303.0, elements_per_span=10),
+                           track=TRACK)
+    model = model_of(table)
+    assert model.system.bridge.half_bandwidth == 47 > MAX_UNROLLED
+    kernel = run(model).history
+    table["solver"]["linear_solver"] = "direct"
+    direct = run(model_of(table)).history
+    for name in ("displacement", "wheel_force"):
+        a, b = np.asarray(getattr(kernel, name)), np.asarray(getattr(direct, name))
+        assert np.abs(a - b).max() <= 1e-8 * np.abs(b).max(), name

@@ -6,7 +6,8 @@ position (:mod:`tikwrc.models.trackbridge`), which widens the band (w = 13 for Z
 four rail elements to a sleeper bay). The kernel variant of a wide band is compiled for its
 half-bandwidth w (``S.wide``, the compile-time w; 0 for the narrow band): the rows that the band
 reaches whole run loops unrolled over w, the current row's terms in registers; the first and
-last w rows, which it reaches in part, run the same arithmetic in loops bounded at run time.
+last w rows, which it reaches in part, run the same arithmetic in loops bounded at run time, as
+every row does in a band wider than :data:`MAX_UNROLLED`.
 Layouts are the narrow band's: ``bkm[band, i, k] = A(i, i−k)``, ``fac[b, i, k] = L(i, i−k)``
 (w zero rows past the last), ``dinv[b, i] = 1/D(i)``.
 """
@@ -14,6 +15,20 @@ Layouts are the narrow band's: ``bkm[band, i, k] = A(i, i−k)``, ``fac[b, i, k]
 import taichi as ti
 
 from tikwrc.kernels.layout import BAND_KHAT, IPAR_NB
+
+#: the widest band whose loops are unrolled (wider: the loops bounded at run time throughout, as
+#: unrolling w² terms would take minutes to compile — w = 47 took 75 s)
+MAX_UNROLLED = 24
+
+
+@ti.func
+def unrolled_rows_from(S: ti.template()):
+    """The first row that runs unrolled loops: w, or past the last row (nb) for a band too wide
+    to unroll."""
+    start = S.ipar[IPAR_NB]
+    if ti.static(S.wide <= MAX_UNROLLED):
+        start = ti.min(S.wide, S.ipar[IPAR_NB])
+    return start
 
 
 @ti.func
@@ -46,8 +61,11 @@ def band_row(S: ti.template(), band, b, i, src: ti.template()):
     nb = S.ipar[IPAR_NB]
     w = ti.static(S.wide)
     s = 0.0
-    if i >= w and i < nb - w:
-        s = inner_row(S, band, b, i, src)
+    if ti.static(w <= MAX_UNROLLED):
+        if i >= w and i < nb - w:
+            s = inner_row(S, band, b, i, src)
+        else:
+            s = wide_row(S, band, b, i, src)
     else:
         s = wide_row(S, band, b, i, src)
     return s
@@ -72,8 +90,9 @@ def wide_factor_and_forward(S: ti.template(), b, rhs: ti.template(), delta: ti.t
     scaled to L."""
     nb = S.ipar[IPAR_NB]
     w = ti.static(S.wide)
-    for i in range(ti.min(w, nb)):
-        reach = i
+    head = unrolled_rows_from(S)
+    for i in range(head):
+        reach = ti.min(w, i)
         for j in range(reach):
             k = reach - j
             u = S.bkm[BAND_KHAT, i, k] + delta[b, i, k]
@@ -90,23 +109,24 @@ def wide_factor_and_forward(S: ti.template(), b, rhs: ti.template(), delta: ti.t
             S.fac[b, i, k] = lower
         S.dinv[b, i] = 1.0 / d
         rhs[b, i] = y
-    for i in range(w, nb):
-        terms = ti.Vector([0.0] * (w + 1), dt=ti.f64)
-        for j in ti.static(range(w)):
-            k = ti.static(w - j)
-            u = S.bkm[BAND_KHAT, i, k] + delta[b, i, k]
-            for m in ti.static(range(k + 1, w + 1)):
-                u -= S.fac[b, i - k, m - k] * terms[m]
-            terms[k] = u
-        d = S.bkm[BAND_KHAT, i, 0] + delta[b, i, 0]
-        y = rhs[b, i]
-        for k in ti.static(range(1, w + 1)):
-            lower = terms[k] * S.dinv[b, i - k]
-            d -= lower * terms[k]
-            y -= lower * rhs[b, i - k]
-            S.fac[b, i, k] = lower
-        S.dinv[b, i] = 1.0 / d
-        rhs[b, i] = y
+    if ti.static(w <= MAX_UNROLLED):
+        for i in range(head, nb):
+            terms = ti.Vector([0.0] * (w + 1), dt=ti.f64)
+            for j in ti.static(range(w)):
+                k = ti.static(w - j)
+                u = S.bkm[BAND_KHAT, i, k] + delta[b, i, k]
+                for m in ti.static(range(k + 1, w + 1)):
+                    u -= S.fac[b, i - k, m - k] * terms[m]
+                terms[k] = u
+            d = S.bkm[BAND_KHAT, i, 0] + delta[b, i, 0]
+            y = rhs[b, i]
+            for k in ti.static(range(1, w + 1)):
+                lower = terms[k] * S.dinv[b, i - k]
+                d -= lower * terms[k]
+                y -= lower * rhs[b, i - k]
+                S.fac[b, i, k] = lower
+            S.dinv[b, i] = 1.0 / d
+            rhs[b, i] = y
 
 
 @ti.func
@@ -114,16 +134,18 @@ def wide_forward(S: ti.template(), b, vec: ti.template()):
     """``L y = vec`` over the bridge DOFs, in place."""
     nb = S.ipar[IPAR_NB]
     w = ti.static(S.wide)
-    for i in range(ti.min(w, nb)):
+    head = unrolled_rows_from(S)
+    for i in range(head):
         y = vec[b, i]
-        for k in range(1, i + 1):
+        for k in range(1, ti.min(w, i) + 1):
             y -= S.fac[b, i, k] * vec[b, i - k]
         vec[b, i] = y
-    for i in range(w, nb):
-        y = vec[b, i]
-        for k in ti.static(range(1, w + 1)):
-            y -= S.fac[b, i, k] * vec[b, i - k]
-        vec[b, i] = y
+    if ti.static(w <= MAX_UNROLLED):
+        for i in range(head, nb):
+            y = vec[b, i]
+            for k in ti.static(range(1, w + 1)):
+                y -= S.fac[b, i, k] * vec[b, i - k]
+            vec[b, i] = y
 
 
 @ti.func
@@ -137,11 +159,15 @@ def wide_backward(S: ti.template(), b, src: ti.template(), vec: ti.template()):
     for j in range(nb):
         i = nb - 1 - j
         z = vec[b, i] * S.dinv[b, i]
-        if i < nb - w:
-            for k in ti.static(range(1, w + 1)):
-                z -= S.fac[b, i + k, k] * vec[b, i + k]
+        if ti.static(w <= MAX_UNROLLED):
+            if i < nb - w:
+                for k in ti.static(range(1, w + 1)):
+                    z -= S.fac[b, i + k, k] * vec[b, i + k]
+            else:
+                for k in range(1, nb - i):
+                    z -= S.fac[b, i + k, k] * vec[b, i + k]
         else:
-            for k in range(1, nb - i):
+            for k in range(1, ti.min(w, nb - 1 - i) + 1):
                 z -= S.fac[b, i + k, k] * vec[b, i + k]
         vec[b, i] = z
         zz += S.dweight[i] * z * z
@@ -165,5 +191,5 @@ def wide_add_pair(S: ti.template(), b, w, e, weight, delta: ti.template()):
 def wide_clear_rows(S: ti.template(), b, e, delta: ti.template()):
     """Zero ``delta``'s rows at element ``e``'s DOFs (every pair term lands in one of them)."""
     for p in ti.static(range(4)):
-        for k in ti.static(range(S.wide + 1)):
+        for k in range(S.wide + 1):
             delta[b, S.edof[e, p], k] = 0.0
