@@ -14,21 +14,20 @@ Layouts are the narrow band's: ``bkm[band, i, k] = A(i, i−k)``, ``fac[b, i, k]
 
 import taichi as ti
 
-from tikwrc.kernels.layout import BAND_KHAT, IPAR_NB
+from tikwrc.kernels.layout import (
+    AXI_DOF,
+    AXS_ELEM,
+    AXS_STATUS,
+    BAND_KHAT,
+    BST_FACTOR_FROM,
+    BST_FACTOR_TO,
+    IPAR_NAX,
+    IPAR_NB,
+)
 
 #: the widest band whose loops are unrolled (wider: the loops bounded at run time throughout, as
 #: unrolling w² terms would take minutes to compile — w = 47 took 75 s)
 MAX_UNROLLED = 24
-
-
-@ti.func
-def unrolled_rows_from(S: ti.template()):
-    """The first row that runs unrolled loops: w, or past the last row (nb) for a band too wide
-    to unroll."""
-    start = S.ipar[IPAR_NB]
-    if ti.static(S.wide <= MAX_UNROLLED):
-        start = ti.min(S.wide, S.ipar[IPAR_NB])
-    return start
 
 
 @ti.func
@@ -83,69 +82,132 @@ def wide_product(S: ti.template(), band, src: ti.template(), dst: ti.template(),
 
 
 @ti.func
+def factor_row_bounded(S: ti.template(), b, i, rhs: ti.template(), delta: ti.template()):
+    """Row ``i`` of the LDLᵀ of ``K̂ + delta`` and of the forward sweep, loops bounded at run
+    time (its ``D(i−k) L(i, i−k)`` formed in ``fac[b, i, k]``, then scaled to L). Returns
+    whether any of the row's factors changed."""
+    w = ti.static(S.wide)
+    reach = ti.min(w, i)
+    old_dinv = S.dinv[b, i]
+    changed = 0
+    for j in range(reach):
+        k = reach - j
+        u = S.bkm[BAND_KHAT, i, k] + delta[b, i, k]
+        for m in range(k + 1, reach + 1):
+            u -= S.fac[b, i - k, m - k] * S.fac[b, i, m]
+        S.fac[b, i, k] = u
+    d = S.bkm[BAND_KHAT, i, 0] + delta[b, i, 0]
+    y = rhs[b, i]
+    for k in range(1, reach + 1):
+        u = S.fac[b, i, k]
+        lower = u * S.dinv[b, i - k]
+        d -= lower * u
+        y -= lower * rhs[b, i - k]
+        S.fac[b, i, k] = lower
+    S.dinv[b, i] = 1.0 / d
+    rhs[b, i] = y
+    if S.dinv[b, i] != old_dinv:
+        changed = 1
+    return changed
+
+
+@ti.func
+def factor_row_unrolled(S: ti.template(), b, i, rhs: ti.template(), delta: ti.template()):
+    """:func:`factor_row_bounded` for a row the band reaches whole (i ≥ w), unrolled, the
+    row's terms in registers; returns whether any of its factors changed."""
+    w = ti.static(S.wide)
+    changed = 0
+    terms = ti.Vector([0.0] * (w + 1), dt=ti.f64)
+    for j in ti.static(range(w)):
+        k = ti.static(w - j)
+        u = S.bkm[BAND_KHAT, i, k] + delta[b, i, k]
+        for m in ti.static(range(k + 1, w + 1)):
+            u -= S.fac[b, i - k, m - k] * terms[m]
+        terms[k] = u
+    d = S.bkm[BAND_KHAT, i, 0] + delta[b, i, 0]
+    y = rhs[b, i]
+    for k in ti.static(range(1, w + 1)):
+        lower = terms[k] * S.dinv[b, i - k]
+        d -= lower * terms[k]
+        y -= lower * rhs[b, i - k]
+        if lower != S.fac[b, i, k]:
+            changed = 1
+        S.fac[b, i, k] = lower
+    inverse = 1.0 / d
+    if inverse != S.dinv[b, i]:
+        changed = 1
+    S.dinv[b, i] = inverse
+    rhs[b, i] = y
+    return changed
+
+
+@ti.func
+def forward_row(S: ti.template(), b, i, vec: ti.template()):
+    """Row ``i`` of ``L y = vec``, in place."""
+    w = ti.static(S.wide)
+    y = vec[b, i]
+    if ti.static(w <= MAX_UNROLLED):
+        if i >= w:
+            for k in ti.static(range(1, w + 1)):
+                y -= S.fac[b, i, k] * vec[b, i - k]
+        else:
+            for k in range(1, i + 1):
+                y -= S.fac[b, i, k] * vec[b, i - k]
+    else:
+        for k in range(1, ti.min(w, i) + 1):
+            y -= S.fac[b, i, k] * vec[b, i - k]
+    vec[b, i] = y
+
+
+@ti.func
 def wide_factor_and_forward(S: ti.template(), b, rhs: ti.template(), delta: ti.template()):
-    """LDLᵀ of the band ``K̂ + delta`` (the wheels' terms in ``delta``) and, in the same
-    pass, the forward sweep ``L y = rhs`` in place. Row i's ``D(i−k) L(i, i−k)`` are formed from
-    the farthest column in (in ``fac[b, i, k]`` for the first w rows, in registers after), then
-    scaled to L."""
+    """LDLᵀ of the band ``K̂ + delta`` (the wheels' terms in ``delta``) and, in the same pass,
+    the forward sweep ``L y = rhs`` in place — refactorising only the rows that change.
+
+    The band is constant but for ``delta``'s rows, this pass's (``lo … hi``) and the last pass's
+    (kept in ``bst``). Rows before both are the last factorisation's, every row they depend on
+    being so too: the forward sweep alone runs there. From there on each row is refactorised and
+    compared with what it was; past both passes' delta rows, once w rows in a row come out the
+    same to the bit, so does every row after (each depends on the w before it and on its own
+    unchanged row of the band), and the rest is the forward sweep again. The factor is exactly
+    the full factorisation's; a track far longer than the train is refactorised under the train
+    and for the few tens of metres ahead in which the wheels' change dies out."""
     nb = S.ipar[IPAR_NB]
     w = ti.static(S.wide)
-    head = unrolled_rows_from(S)
-    for i in range(head):
-        reach = ti.min(w, i)
-        for j in range(reach):
-            k = reach - j
-            u = S.bkm[BAND_KHAT, i, k] + delta[b, i, k]
-            for m in range(k + 1, reach + 1):
-                u -= S.fac[b, i - k, m - k] * S.fac[b, i, m]
-            S.fac[b, i, k] = u
-        d = S.bkm[BAND_KHAT, i, 0] + delta[b, i, 0]
-        y = rhs[b, i]
-        for k in range(1, reach + 1):
-            u = S.fac[b, i, k]
-            lower = u * S.dinv[b, i - k]
-            d -= lower * u
-            y -= lower * rhs[b, i - k]
-            S.fac[b, i, k] = lower
-        S.dinv[b, i] = 1.0 / d
-        rhs[b, i] = y
-    if ti.static(w <= MAX_UNROLLED):
-        for i in range(head, nb):
-            terms = ti.Vector([0.0] * (w + 1), dt=ti.f64)
-            for j in ti.static(range(w)):
-                k = ti.static(w - j)
-                u = S.bkm[BAND_KHAT, i, k] + delta[b, i, k]
-                for m in ti.static(range(k + 1, w + 1)):
-                    u -= S.fac[b, i - k, m - k] * terms[m]
-                terms[k] = u
-            d = S.bkm[BAND_KHAT, i, 0] + delta[b, i, 0]
-            y = rhs[b, i]
-            for k in ti.static(range(1, w + 1)):
-                lower = terms[k] * S.dinv[b, i - k]
-                d -= lower * terms[k]
-                y -= lower * rhs[b, i - k]
-                S.fac[b, i, k] = lower
-            S.dinv[b, i] = 1.0 / d
-            rhs[b, i] = y
+    lo = nb
+    hi = -1
+    for axle in range(S.ipar[IPAR_NAX]):
+        e = S.axs[b, axle, AXS_ELEM]
+        if S.axi[axle, AXI_DOF] >= 0 and S.axs[b, axle, AXS_STATUS] == 1 and e >= 0:
+            for p in ti.static(range(4)):
+                lo = ti.min(lo, S.edof[e, p])
+                hi = ti.max(hi, S.edof[e, p])
+    start = ti.min(lo, ti.cast(S.bst[b, BST_FACTOR_FROM], ti.i32))
+    settled_after = ti.max(hi, ti.cast(S.bst[b, BST_FACTOR_TO], ti.i32))
+    S.bst[b, BST_FACTOR_FROM] = lo
+    S.bst[b, BST_FACTOR_TO] = hi
+    same = 0
+    for i in range(nb):
+        if i < start or same >= w:
+            forward_row(S, b, i, rhs)
+        else:
+            changed = 0
+            if ti.static(w <= MAX_UNROLLED):
+                if i >= w:
+                    changed = factor_row_unrolled(S, b, i, rhs, delta)
+                else:
+                    changed = factor_row_bounded(S, b, i, rhs, delta)
+            else:
+                changed = factor_row_bounded(S, b, i, rhs, delta)
+            if i > settled_after:
+                same = 0 if changed == 1 else same + 1
 
 
 @ti.func
 def wide_forward(S: ti.template(), b, vec: ti.template()):
     """``L y = vec`` over the bridge DOFs, in place."""
-    nb = S.ipar[IPAR_NB]
-    w = ti.static(S.wide)
-    head = unrolled_rows_from(S)
-    for i in range(head):
-        y = vec[b, i]
-        for k in range(1, ti.min(w, i) + 1):
-            y -= S.fac[b, i, k] * vec[b, i - k]
-        vec[b, i] = y
-    if ti.static(w <= MAX_UNROLLED):
-        for i in range(head, nb):
-            y = vec[b, i]
-            for k in ti.static(range(1, w + 1)):
-                y -= S.fac[b, i, k] * vec[b, i - k]
-            vec[b, i] = y
+    for i in range(S.ipar[IPAR_NB]):
+        forward_row(S, b, i, vec)
 
 
 @ti.func

@@ -85,8 +85,10 @@ from tikwrc.base.registry import CONTACT_HERTZ, PRECOND_JACOBI, PRECOND_SGS  # n
 PROFILE_SINES, PROFILE_GRID = 0, 1
 from tikwrc.models.defects import COSINE_DIP, FLAT, RAMP, STEP, TABLE, V_DIP  # noqa: E402,F401  (the kernels read them here)
 
-# per-sample scalars ``bst`` (batch, 4)
-BST_FIRST_SEPARATION = 0
+# per-sample scalars ``bst`` (batch, 4): the time of the first separation (−1: none yet); the
+# first and last rows of the wide band that the last factorisation's wheel terms touched
+# (tikwrc.kernels.band; before the first, 0 and the last row: all of it)
+BST_FIRST_SEPARATION, BST_FACTOR_FROM, BST_FACTOR_TO = 0, 1, 2
 N_BST = 4
 
 # the history ``hist`` (batch, chunk, channels): per probe, then per recorded wheel, then the

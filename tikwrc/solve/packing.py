@@ -168,6 +168,7 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
         axs[i, :, L.AXS_PREV] = state.in_contact
     bst = np.zeros((batch, L.N_BST))
     bst[:, L.BST_FIRST_SEPARATION] = -1.0
+    bst[:, L.BST_FACTOR_FROM], bst[:, L.BST_FACTOR_TO] = 0.0, nb  # the first factorisation: every row
     n_ch = L.history_channels(*probes.counts())
     if (len(probes.moment_ends) or len(probes.shear_ends)) and not effects:
         raise ValueError("moment and shear probes are recovered with the load effects (effects=True)")
