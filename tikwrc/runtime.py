@@ -26,6 +26,8 @@ _exit_lock: list = []
 _exit_hooks: list = []
 
 ARCHES = BACKENDS.names
+#: the offline cache's size before Taichi cleans it (see :func:`init`)
+OFFLINE_CACHE_BYTES = 1 << 30
 
 
 class BackendError(TikwrcError, RuntimeError):
@@ -269,7 +271,11 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
     # "gpu" tries CUDA, then Vulkan, each without Taichi's silent CPU fallback; Taichi's own
     # ti.gpu would go on to probe OpenGL, which segfaults on a headless machine
     candidates = {"cpu": [ti.cpu], "gpu": [ti.cuda, ti.vulkan], "cuda": [ti.cuda], "vulkan": [ti.vulkan]}[arch]
-    options = dict(default_fp=ti.f64, default_ip=ti.i32, offline_cache=True, enable_fallback=False)
+    # the cache may hold 1 GiB (Taichi's default 100 MB): tikwrc compiles a variant of its kernel per
+    # scheme, model and track half-bandwidth, and past the cap Taichi evicts and cleans files as a
+    # process ends, which a process running beside it may have mapped (`ti cache clean` empties it)
+    options = dict(default_fp=ti.f64, default_ip=ti.i32, offline_cache=True, enable_fallback=False,
+                   offline_cache_max_size_of_files=OFFLINE_CACHE_BYTES)
     if cpu_threads is not None:
         options["cpu_max_num_threads"] = int(cpu_threads)
     banner = io.StringIO()
