@@ -74,14 +74,15 @@ def test_the_kernels_carry_moving_forces_over_the_track_as_a_direct_newmark_solv
 @pytest.mark.parametrize("vehicles, extra", [
     ([dict(position=-2.0, **TWO_MASS)], {}),
     (MIXED, dict(irregularity=SINE)),
+    (MIXED, dict(irregularity=SINE, solver=dict(scheme="hht"))),
     ([dict(position=-3.0, contact_law="hertz", wheel_radius=0.46, **{k: v for k, v in TWO_MASS.items()
                                                                     if k != "contact_stiffness"})],
      dict(irregularity=dict(kind="none", dipped_joints=[dict(x=6.0, depth=0.002, length=0.6)]))),
-], ids=["two_mass", "mixed_gap_sine", "hertz_dipped_joint"])
+], ids=["two_mass", "mixed_gap_sine", "mixed_hht", "hertz_dipped_joint"])
 def test_the_kernels_cross_the_track_as_the_direct_solver(vehicles, extra):
-    """Vehicles on the ballasted track from the approach over the bridge: the kernels' PCG on the
-    wide band against scipy's sparse LU of every contact pass, at every step: 1e-8 of each
-    history's peak (measured ≤ 1e-11 on displacements, ≤ 2e-10 on forces, ≤ 4e-9 on
+    """Vehicles on the ballasted track from the approach over the bridge (Newmark; HHT-α for the
+    mixed set too): the kernels' PCG on the wide band against scipy's sparse LU of every contact
+    pass, at every step: 1e-8 of each history's peak (measured ≤ 1e-11 on displacements, ≤ 2e-10 on forces, ≤ 4e-9 on
     accelerations; the Hertz wheel leaves the rail after the dip and lands again)."""
     table = scenario_table(vehicles, dt=1e-3, duration=0.5, bridge=DECK, track=dict(TRACK, approach=16.0), **extra)
     kernel = run(model_of(table)).history
