@@ -15,13 +15,9 @@ Layouts are the narrow band's: ``bkm[band, i, k] = A(i, i−k)``, ``fac[b, i, k]
 import taichi as ti
 
 from tikwrc.kernels.layout import (
-    AXI_DOF,
-    AXS_ELEM,
-    AXS_STATUS,
     BAND_KHAT,
     BST_FACTOR_FROM,
     BST_FACTOR_TO,
-    IPAR_NAX,
     IPAR_NB,
 )
 
@@ -160,12 +156,12 @@ def forward_row(S: ti.template(), b, i, vec: ti.template()):
 
 
 @ti.func
-def wide_factor_and_forward(S: ti.template(), b, rhs: ti.template(), delta: ti.template()):
+def wide_factor_and_forward(S: ti.template(), b, rhs: ti.template(), delta: ti.template(), lo, hi):
     """LDLᵀ of the band ``K̂ + delta`` (the wheels' terms in ``delta``) and, in the same pass,
     the forward sweep ``L y = rhs`` in place — refactorising only the rows that change.
 
-    The band is constant but for ``delta``'s rows, this pass's (``lo … hi``) and the last pass's
-    (kept in ``bst``). Rows before both are the last factorisation's, every row they depend on
+    The band is constant but for ``delta``'s rows, this pass's (``lo … hi``, the first and last
+    that :func:`wide_add_pair` touched; ``nb, −1`` for none) and the last pass's (kept in ``bst``). Rows before both are the last factorisation's, every row they depend on
     being so too: the forward sweep alone runs there. From there on each row is refactorised and
     compared with what it was; past both passes' delta rows, once w rows in a row come out the
     same to the bit, so does every row after (each depends on the w before it and on its own
@@ -174,14 +170,6 @@ def wide_factor_and_forward(S: ti.template(), b, rhs: ti.template(), delta: ti.t
     and for the few tens of metres ahead in which the wheels' change dies out."""
     nb = S.ipar[IPAR_NB]
     w = ti.static(S.wide)
-    lo = nb
-    hi = -1
-    for axle in range(S.ipar[IPAR_NAX]):
-        e = S.axs[b, axle, AXS_ELEM]
-        if S.axi[axle, AXI_DOF] >= 0 and S.axs[b, axle, AXS_STATUS] == 1 and e >= 0:
-            for p in ti.static(range(4)):
-                lo = ti.min(lo, S.edof[e, p])
-                hi = ti.max(hi, S.edof[e, p])
     start = ti.min(lo, ti.cast(S.bst[b, BST_FACTOR_FROM], ti.i32))
     settled_after = ti.max(hi, ti.cast(S.bst[b, BST_FACTOR_TO], ti.i32))
     S.bst[b, BST_FACTOR_FROM] = lo
@@ -240,13 +228,19 @@ def wide_backward(S: ti.template(), b, src: ti.template(), vec: ti.template()):
 @ti.func
 def wide_add_pair(S: ti.template(), b, w, e, weight, delta: ti.template()):
     """``delta += weight N Nᵀ`` on the lower band at element ``e``'s four DOFs (in any order,
-    not contiguous), ``N`` axle ``w``'s shape row (``axw``'s first four columns)."""
+    not contiguous), ``N`` axle ``w``'s shape row (``axw``'s first four columns). Returns the
+    first and last rows it touched."""
+    first = S.edof[e, 0]
+    last = S.edof[e, 0]
     for p in ti.static(range(4)):
+        first = ti.min(first, S.edof[e, p])
+        last = ti.max(last, S.edof[e, p])
         for q in ti.static(range(p + 1)):
             rp = S.edof[e, p]
             rq = S.edof[e, q]
             hi = ti.max(rp, rq)
             delta[b, hi, hi - ti.min(rp, rq)] += weight * S.axw[b, w, p] * S.axw[b, w, q]
+    return first, last
 
 
 @ti.func

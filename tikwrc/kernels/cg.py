@@ -187,6 +187,8 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
     per DOF for the factorisation and both sweeps).
     """
     nb = S.ipar[IPAR_NB]
+    lo = nb  # the first and last rows the wheels' terms touch (a wide band refactorises from there)
+    hi = -1
     # the wheels' terms go into ``delta``, zero but at the rows they touch (reset below), so the
     # factorisation reads the constant band and the delta instead of a full copy of the band
     for w in range(S.ipar[IPAR_NAX]):
@@ -198,14 +200,16 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
                 for j in range(nb):
                     S.delta[b, j, 0] += weight * S.psi[b, w, j] * S.psi[b, w, j]
             elif ti.static(S.wide):
-                wide_add_pair(S, b, w, e, weight, S.delta)
+                first, last = wide_add_pair(S, b, w, e, weight, S.delta)
+                lo = ti.min(lo, first)
+                hi = ti.max(hi, last)
             else:
                 d = S.edof[e, 0]
                 for p in ti.static(range(4)):
                     for q in ti.static(range(p + 1)):
                         S.delta[b, d + p, p - q] += weight * S.axw[b, w, p] * S.axw[b, w, q]
     if ti.static(S.wide):
-        wide_factor_and_forward(S, b, rhs, S.delta)
+        wide_factor_and_forward(S, b, rhs, S.delta, lo, hi)
     else:
         narrow_factor_and_forward(S, b, rhs)
     if ti.static(S.modal):
