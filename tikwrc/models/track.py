@@ -151,33 +151,45 @@ def zone_scales(sleeper_x: np.ndarray, zones: tuple[TrackZone, ...]) -> dict[str
     return scale
 
 
-def build_track(parameters: TrackParameters, length: float, elements_per_bay: int = 4, x0: float = 0.0,
-                zones: tuple[TrackZone, ...] = ()) -> TrackModel:
-    """The track from ``x0`` over ``length`` (m, a whole number of sleeper bays), rail elements
-    ``elements_per_bay`` to a bay, a sleeper at each end of every bay; ``zones`` scale the layers
-    of the sleepers in them (a sleeper in two zones takes both factors)."""
+def rail_mesh(parameters: TrackParameters, length: float, elements_per_bay: int,
+              x0: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The rail's nodes (m) from ``x0`` over ``length`` (a whole number of sleeper bays),
+    ``elements_per_bay`` elements to a bay, the nodes a sleeper is under (each bay's ends) and
+    the elements' length (m)."""
     p = parameters
     bays = int(round(length / p.sleeper_spacing))
     if bays < 1 or abs(bays * p.sleeper_spacing - length) > 1e-9 * max(length, 1.0):
         raise ValueError(f"a track of {length:g} m is not a whole number of {p.sleeper_spacing:g} m sleeper bays")
     n_el = bays * elements_per_bay
     h = p.sleeper_spacing / elements_per_bay
-    x = x0 + h * np.arange(n_el + 1)
-    sleeper_node = np.arange(0, n_el + 1, elements_per_bay)
+    return x0 + h * np.arange(n_el + 1), np.arange(0, n_el + 1, elements_per_bay), h
+
+
+def rail_matrices(parameters: TrackParameters, elements: int, h: float,
+                  n: int) -> tuple[sp.coo_matrix, sp.coo_matrix]:
+    """The rail's K and M (N/m, kg): ``elements`` Hermite elements of length ``h`` (m) in a row,
+    node j's DOFs ``2j`` and ``2j + 1``, in a space of ``n`` DOFs."""
+    p = parameters
+    dofs = 2 * np.arange(elements)[:, None] + np.arange(4)
+    rows, cols = np.repeat(dofs, 4, axis=1).ravel(), np.tile(dofs, (1, 4)).ravel()
+    stiffness = np.tile(element_stiffness(p.rail_EI, h).ravel(), len(dofs))
+    mass = np.tile(element_mass(p.rail_mass, h).ravel(), len(dofs))
+    return (sp.coo_matrix((stiffness, (rows, cols)), shape=(n, n)),
+            sp.coo_matrix((mass, (rows, cols)), shape=(n, n)))
+
+
+def build_track(parameters: TrackParameters, length: float, elements_per_bay: int = 4, x0: float = 0.0,
+                zones: tuple[TrackZone, ...] = ()) -> TrackModel:
+    """The track from ``x0`` over ``length`` (m, a whole number of sleeper bays), rail elements
+    ``elements_per_bay`` to a bay, a sleeper at each end of every bay; ``zones`` scale the layers
+    of the sleepers in them (a sleeper in two zones takes both factors)."""
+    p = parameters
+    x, sleeper_node, h = rail_mesh(p, length, elements_per_bay, x0)
     n_s = len(sleeper_node)
     n_rail = 2 * len(x)
     sleeper, ballast = n_rail + np.arange(n_s), n_rail + n_s + np.arange(n_s)
     n = n_rail + 2 * n_s
-    ke, me = element_stiffness(p.rail_EI, h), element_mass(p.rail_mass, h)
-    rows, cols, k_vals, m_vals = [], [], [], []
-    for e in range(n_el):
-        dofs = 2 * e + np.arange(4)
-        rows.append(np.repeat(dofs, 4))
-        cols.append(np.tile(dofs, 4))
-        k_vals.append(ke.ravel())
-        m_vals.append(me.ravel())
-    stiffness = sp.coo_matrix((np.concatenate(k_vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
-    mass = sp.coo_matrix((np.concatenate(m_vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+    stiffness, mass = rail_matrices(p, len(x) - 1, h, n)
     mass = mass + sp.diags(np.concatenate([np.zeros(n_rail), np.full(n_s, p.sleeper_mass), np.full(n_s, p.ballast_mass)]))
 
     def springs(a: np.ndarray, b: np.ndarray | None, value: np.ndarray) -> sp.coo_matrix:
@@ -378,5 +390,5 @@ def winkler_deflection(x: np.ndarray, force: float, ei: float, modulus: float) -
     return -force * beta / (2.0 * modulus) * np.exp(-beta * r) * (np.cos(beta * r) + np.sin(beta * r))
 
 
-__all__ = ["TrackModel", "TrackOnBridge", "TrackParameters", "TrackZone", "build_track_on_bridge", "moving_forces_on_track", "ZHAI_2004", "ZONE_FACTORS", "build_track", "cell_frequencies", "foundation_modulus",
+__all__ = ["TrackModel", "TrackOnBridge", "TrackParameters", "TrackZone", "build_track_on_bridge", "rail_matrices", "rail_mesh", "moving_forces_on_track", "ZHAI_2004", "ZONE_FACTORS", "build_track", "cell_frequencies", "foundation_modulus",
            "pinned_pinned_frequency", "winkler_deflection"]

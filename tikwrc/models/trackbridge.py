@@ -25,9 +25,9 @@ from typing import ClassVar
 import numpy as np
 import scipy.sparse as sp
 
-from tikwrc.models.beam import Beam, band_to_sparse, element_mass, element_stiffness, hermite_shape
+from tikwrc.models.beam import Beam, band_to_sparse, hermite_shape
 from tikwrc.models.bridge import OnBeam, Rayleigh
-from tikwrc.models.track import TrackParameters, TrackZone, build_track_on_bridge, zone_scales
+from tikwrc.models.track import TrackParameters, TrackZone, build_track_on_bridge, rail_matrices, rail_mesh, zone_scales
 
 #: a deck weight below this is round-off of a point on a beam node (its element's far node
 #: weighed by 1e-17 would widen the band by a node)
@@ -286,14 +286,9 @@ def _slab(p: TrackParameters, beam: Beam, approach: float, exit_: float, element
     """The rail on its pads (fastenings every ``sleeper_spacing``) straight on the deck, or on
     rigid ground off it: direct fastening, no sleepers or ballast."""
     bays = int(round((approach + beam.length + exit_) / p.sleeper_spacing))
-    h = p.sleeper_spacing / elements_per_bay
-    rail_x = -approach + h * np.arange(bays * elements_per_bay + 1)
-    node = np.arange(0, len(rail_x), elements_per_bay)
+    rail_x, node, h = rail_mesh(p, bays * p.sleeper_spacing, elements_per_bay, -approach)
     n_t, n = 2 * len(rail_x), 2 * len(rail_x) + beam.n_dof
-    dofs = 2 * np.arange(len(rail_x) - 1)[:, None] + np.arange(4)
-    rows, cols = np.repeat(dofs, 4, axis=1).ravel(), np.tile(dofs, (1, 4)).ravel()
-    ke = np.tile(element_stiffness(p.rail_EI, h).ravel(), len(dofs))
-    me = np.tile(element_mass(p.rail_mass, h).ravel(), len(dofs))
+    rail_k, rail_m = rail_matrices(p, len(rail_x) - 1, h, n)
     fastening_x = rail_x[node]
     on_deck = (fastening_x >= -1e-9) & (fastening_x <= beam.length + 1e-9)
     scale = zone_scales(fastening_x, zones)["pad"]
@@ -310,8 +305,8 @@ def _slab(p: TrackParameters, beam: Beam, approach: float, exit_: float, element
 
     beam_k = sp.block_diag([sp.csr_matrix((n_t, n_t)), band_to_sparse(beam.stiffness_band())])
     beam_m = sp.block_diag([sp.csr_matrix((n_t, n_t)), band_to_sparse(beam.mass_band())])
-    stiffness = sp.coo_matrix((ke, (rows, cols)), shape=(n, n)) + pads(p.pad_stiffness) + beam_k
-    mass = sp.coo_matrix((me, (rows, cols)), shape=(n, n)) + beam_m
+    stiffness = rail_k + pads(p.pad_stiffness) + beam_k
+    mass = rail_m + beam_m
     x = np.concatenate([np.repeat(rail_x, 2), np.repeat(beam.node_x, 2)])
     kind = np.concatenate([np.zeros(n_t), np.full(beam.n_dof, 3.0)])
     return _Natural(stiffness.tocsr(), mass.tocsr(), pads(p.pad_damping).tocsr(), x, kind, n_t, rail_x,
