@@ -553,6 +553,16 @@ def _entries(t: _Table, name: str) -> list[_Table]:
     return [_Table(item, f"{t.path(name)}.{i}", t.source, t.overrides) for i, item in enumerate(raw)]
 
 
+def _from_to(t: _Table, where: Callable[[_Table, str, float], float]) -> tuple[float, float]:
+    """A table's ``from`` and ``to`` (m), each checked by ``where`` (on the bridge, on the track),
+    ``to`` beyond ``from``."""
+    start = where(t, "from", t.number("from"))
+    end = where(t, "to", t.number("to"))
+    if end <= start:
+        raise t.error(t.path("to"), f"must be beyond from ({start:g} m), got {end:g} m")
+    return start, end
+
+
 def _on_bridge(t: _Table, name: str, x: float, length: float) -> float:
     if not 0.0 <= x <= length:
         raise t.error(t.path(name), f"x = {x:g} m is not on the bridge (0 … {length:g} m)")
@@ -602,10 +612,7 @@ def _parse_damage(t: _Table, length: float) -> tuple[Damage, ...]:
     """``[[bridge.damage]]``: a stiffness ``factor`` on the elements between ``from`` and ``to`` (m)."""
     zones = []
     for entry in _entries(t, "damage"):
-        start = _on_bridge(entry, "from", entry.number("from"), length)
-        end = _on_bridge(entry, "to", entry.number("to"), length)
-        if end <= start:
-            raise entry.error(entry.path("to"), f"must be beyond from ({start:g} m), got {end:g} m")
+        start, end = _from_to(entry, lambda e, name, x: _on_bridge(e, name, x, length))
         zones.append(Damage(start=start, end=end, factor=entry.number("factor", check=POSITIVE)))
         entry.finish()
     return tuple(zones)
@@ -768,10 +775,7 @@ def _parse_defects(t: _Table, extent: tuple[float, float]) -> Defects:
         rail.append(defects.step(_on_track(e, "x", e.number("x"), extent), e.number("height")))
         e.finish()
     for e in _entries(t, "ramps"):
-        start = _on_track(e, "from", e.number("from"), extent)
-        end = _on_track(e, "to", e.number("to"), extent)
-        if end <= start:
-            raise e.error(e.path("to"), f"must be beyond from ({start:g} m), got {end:g} m")
+        start, end = _from_to(e, lambda e, name, x: _on_track(e, name, x, extent))
         rail.append(defects.ramp(start, end, e.number("height")))
         e.finish()
     for e in _entries(t, "dipped_joints"):
@@ -903,10 +907,7 @@ def _parse_track(t: _Table, bridge: tuple[float, float]) -> TrackSpec:
                                           f"({parameters.sleeper_spacing:g} m each)")
     zones = []
     for e in _entries(t, "zones"):
-        start = _on_track(e, "from", e.number("from"), extent)
-        end = _on_track(e, "to", e.number("to"), extent)
-        if end <= start:
-            raise e.error(e.path("to"), f"must be beyond from ({start:g} m), got {end:g} m")
+        start, end = _from_to(e, lambda e, name, x: _on_track(e, name, x, extent))
         factors = tuple((name, e.number(name, check=POSITIVE)) for name in ZONE_FACTORS if name in e.data)
         if not factors:
             raise e.error(e.path("from"), f"a zone scales at least one of {', '.join(ZONE_FACTORS)}")
