@@ -128,6 +128,7 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     rail_start, rail_end = (float(beam.elem_x0[0]), float(beam.elem_x0[-1] + beam.elem_length[-1])) if wide \
         else (0.0, beam.length)
     mode, n_terms, prof, grid, grid_x0, grid_dx = _profile_tables(profiles)
+    counts = probes.counts()  # the history's channels: probes, wheels, load effects, track rows
 
     hht_c = scheme.alpha / (1.0 + scheme.alpha)
     par = L.parameter_block(dict(
@@ -143,8 +144,8 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
         # the modal block is not exact
         exact_preconditioner=int(blocks.exact and settings.preconditioner == "sgs" and not modal),
         profile_kind=mode, grid_points=grid.shape[1], motion_segments=motion.shape[1],
-        n_defects=len(system.defects.rail) + len(system.defects.flats), n_track_rows=probes.counts()[4],
-        track_channel=L.history_channels(*probes.counts()[:4])), L.INT_PARAMETERS, np.int32)
+        n_defects=len(system.defects.rail) + len(system.defects.flats), n_track_rows=counts[4],
+        track_channel=L.history_channels(*counts[:4])), L.INT_PARAMETERS, np.int32)
 
     vectors = {name: np.zeros((batch, n)) for name in L.VECTORS}
     axs = np.zeros((batch, system.n_axles, L.N_AXS), dtype=np.int32)
@@ -169,7 +170,7 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     bst = np.zeros((batch, L.N_BST))
     bst[:, L.BST_FIRST_SEPARATION] = -1.0
     bst[:, L.BST_FACTOR_FROM], bst[:, L.BST_FACTOR_TO] = 0.0, nb  # the first factorisation: every row
-    n_ch = L.history_channels(*probes.counts())
+    n_ch = L.history_channels(*counts)
     if (len(probes.moment_ends) or len(probes.shear_ends)) and not effects:
         raise ValueError("moment and shear probes are recovered with the load effects (effects=True)")
     width = band_k.shape[1]  # half-bandwidth + 1

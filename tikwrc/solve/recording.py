@@ -13,12 +13,6 @@ import numpy as np
 from tikwrc.models.system import CoupledSystem
 from tikwrc.models.trackbridge import TrackProbes
 
-#: what track probes can report, by name (SI; forces compression positive): the rail's
-#: deflection at the probe, its sleeper's and ballast mass's (ballasted track), and the forces in
-#: that sleeper's rail pad, ballast and the spring under the ballast (subgrade, or deck)
-TRACK_QUANTITIES = ("rail_displacement", "sleeper_displacement", "ballast_displacement", "pad_force",
-                    "ballast_force", "support_force")
-
 
 def track_probes(bridge, x: list[float] | tuple[float, ...] | np.ndarray) -> TrackProbes | None:
     """The :class:`~tikwrc.models.trackbridge.TrackProbes` at ``x`` (m) on a modelled track's
@@ -141,8 +135,10 @@ class History:
     track_velocity: np.ndarray = field(default_factory=lambda: np.zeros((1, 0)))
 
     def track(self) -> dict[str, np.ndarray]:
-        """The track probes' quantities (of :data:`TRACK_QUANTITIES`: those their track has),
-        each (n_t, n_track_probes); empty without track probes."""
+        """The track probes' quantities (their :attr:`TrackProbes.quantities`: rail, sleeper and
+        ballast displacements, pad, ballast and support forces on ballasted track; rail
+        displacement and pad force on slab track), each (n_t, n_track_probes); empty without
+        track probes."""
         if self.probes.track is None:
             return {}
         return self.probes.track.response(self.track_displacement, self.track_velocity)
