@@ -870,13 +870,10 @@ def _check_modelled_track(table: _Table, track: TrackSpec, bridge: BridgeSpec, s
         raise table.error("solver.scheme", f"{why} the scheme must be implicit (newmark or hht), not \"{solver.scheme}\"")
     if bridge.model != "fe":
         raise table.error("bridge.model", f"{why} the bridge is an FE beam (\"fe\"), not \"{bridge.model}\"")
-    for key in ("moment_probes", "shear_probes"):
+    for key in ("moment_probes", "shear_probes", "envelopes"):
         if getattr(output, key):
-            raise table.error(f"output.{key}", f"{why} load-effect probes are not recovered (the deck's moments "
+            raise table.error(f"output.{key}", f"{why} the load effects are not recovered (the deck's moments "
                                                f"under a track are not yet in the kernels)")
-    if output.envelopes:
-        raise table.error("output.envelopes", f"{why} load-effect envelopes are not recovered (the deck's moments "
-                                              f"under a track are not yet in the kernels)")
 
 
 #: the track presets of ``[track] preset`` (tikwrc.models.track)
