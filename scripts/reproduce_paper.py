@@ -162,7 +162,7 @@ def daf_curves(out: Path, irregular: bool, ratios: np.ndarray) -> Path:
 
 
 def boyne_run(*overrides: str):
-    """The shipped Boyne scenario's 3D run (scipy's direct solve) with ``overrides``."""
+    """The shipped Boyne scenario's 3D run (the Taichi kernel) with ``overrides``."""
     from tikwrc.config.frame_scenario import load_any_model
     from tikwrc.output.frame_outputs import run_frame
 
@@ -228,8 +228,8 @@ def main() -> None:
     parser.add_argument("--only", choices=("boyne",), default=None, help="draw only these figures")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    runtime.init("cpu")
     if args.only != "boyne":
-        runtime.init("cpu")
         for path in sprung_load(args.out) + sprung_mass_figs(args.out) + bouncing_figs(args.out):
             print(path)
         ratios = np.round(np.arange(0.05, 1.0001, 0.05), 2)

@@ -91,13 +91,15 @@ def test_the_commands_take_a_frame_scenario(tmp_path):
 @pytest.mark.parametrize("override, words", [
     ('vehicles=[{type = "two_mass", position = 0.0, wheel_mass = 1.0, body_mass = 1.0, suspension_stiffness = 1.0, '
      'suspension_damping = 0.0, contact_stiffness = 1.0}]', 'vehicles.0.type: a frame bridge .* carries cars'),
-    ('solver.linear_solver="cg"', "solver.linear_solver: the Taichi kernels do not step the 3D crossing yet"),
+    ('solver.preconditioner="jacobi"', "solver.preconditioner: the 3D kernel's preconditioner is the contact springs' own"),
     ('bridge.path="nowhere.toml"', "bridge.path: no such file"),
     ('bridge.spans=[10.0]', "bridge.spans: not a key of a frame bridge"),
     ('output.probes=[999]', r"output.probes\[0\]: no node 999"),
     ('output.probes=[[40.0, 0.0, -0.8]]', r"output.probes\[0\]: no node within 0.01 m of \[40.0, 0.0, -0.8\]: the "
                                           r"nearest is node 221, 0.385 m away"),
     ('solver.scheme="zhai"', "solver.scheme: the 3D crossing steps with Newmark's average acceleration"),
+    ('solver.dt=5e-6', r"solver.duration: the 3D run keeps every DOF at every step: 1,340,001 steps × 774 DOFs would "
+                       r"take 7.7 GiB"),
     ('irregularity.left.kind="psd"', "irregularity.left.psd: give one of psd"),
     ('acceleration=1.0', "acceleration: the 3D crossing runs at constant speed"),
 ])

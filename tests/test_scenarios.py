@@ -29,7 +29,7 @@ def test_shipped_scenario_reproduces_its_golden(name):
     golden = dict(GOLDENS[name])
     overrides = golden.pop("overrides")
     model = load_any_model(SCENARIOS / f"{name}.toml", overrides)
-    if not isinstance(model, Model):  # the 3D crossing (scipy's direct solve): its flat summary
+    if not isinstance(model, Model):  # the 3D crossing (the kernel): its flat summary
         summary = summary_scalars(run_frame(model).summary)
     else:
         summary = run(model).summary

@@ -127,15 +127,17 @@ class FrameRunResult(_Outcome):
         return dict(zip(names, columns))
 
 
-def _run_frame(model: Any, out: str | Path | None, solver: str | None, plots: bool) -> FrameRunResult:
+def _run_frame(model: Any, out: str | Path | None, solver: str | None, plots: bool, arch: str) -> FrameRunResult:
     """:func:`run` of a built scenario on a frame bridge."""
     from tikwrc.base.errors import DivergedError
+    from tikwrc.config.frame_model import with_linear_solver
     from tikwrc.output.frame_outputs import run_frame, run_frame_into
 
     source = model.scenario.source
-    if solver == "cg":
-        raise TikwrcError(f"{source}: solver: the Taichi kernels do not step the 3D crossing yet; it runs with "
-                          f"scipy's direct solve")
+    if solver is not None:
+        model = with_linear_solver(model, solver)
+    if model.scenario.solver.linear_solver == "cg":
+        _runtime(arch)
     folder = Path(out) if out is not None else None
     result = run_frame(model) if folder is None else run_frame_into(model, folder, plots=plots)[0]
     if result.summary["diverged"]:
@@ -185,7 +187,7 @@ def run(scenario: str | Path, set_keys: Mapping[str, Any] | Sequence[str] | None
 
     model = load_any_model(scenario, overrides_of(set_keys, **keys))
     if not isinstance(model, Model):  # a frame bridge's 3D crossing
-        return _run_frame(model, out, solver, plots)
+        return _run_frame(model, out, solver, plots, arch)
     used = _runtime(arch) if (solver or model.scenario.solver.linear_solver) == "cg" else arch
     folder = Path(out) if out is not None else None
     if folder is None:

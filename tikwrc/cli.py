@@ -97,7 +97,7 @@ def _load_any(scenario: str, overrides: tuple[str, ...]) -> tuple[Any, Path, boo
 
 
 def _run_frame(model, path: Path, out_dir: Path | None, no_plots: bool) -> None:
-    """``tikwrc run`` on a frame bridge: the 3D crossing, stepped by scipy's direct solve."""
+    """``tikwrc run`` on a frame bridge: the 3D crossing (the Taichi kernel or scipy's direct solve)."""
     from tikwrc.output.frame_outputs import run_frame_into
 
     out_dir = out_dir or Path("out") / path.stem
@@ -105,7 +105,8 @@ def _run_frame(model, path: Path, out_dir: Path | None, no_plots: bool) -> None:
         result, written = run_frame_into(model, out_dir, plots=not no_plots)
     s = result.summary
     scheme = s["scheme"] if s["alpha"] is None else f"{s['scheme']}, alpha {s['alpha']:g}"
-    click.echo(f"{s['scenario']}: {s['steps']} steps of {s['dt']:g} s in {s['wall_time']:.2f} s ({scheme}, direct, "
+    linear = s["solver"] if s["pcg_iterations_mean"] is None else f"cg, {s['pcg_iterations_mean']:.2f} PCG iterations a step"
+    click.echo(f"{s['scenario']}: {s['steps']} steps of {s['dt']:g} s in {s['wall_time']:.2f} s ({scheme}, {linear}, "
                f"3D: {s['dofs']:,} DOFs)")
     for probe in s["probes"]:
         click.echo(f"  node {probe['node']}: vertical {probe['uy_min']:.6g} … {probe['uy_max']:.6g} m, lateral "
@@ -182,9 +183,12 @@ def run(obj: dict | None, scenario: str, out_dir: Path | None, overrides: tuple[
     started = time.perf_counter()
     model, path, frame = _load_any(scenario, overrides)
     if frame:
-        if solver == "cg":
-            _fail(f"{path}: --solver cg: the Taichi kernels do not step the 3D crossing yet; it runs with scipy's "
-                  f"direct solve")
+        from tikwrc.config.frame_model import with_linear_solver
+
+        if solver is not None:
+            model = with_linear_solver(model, solver)
+        if model.scenario.solver.linear_solver == "cg":
+            runtime.init(arch)
         _run_frame(model, path, out_dir, no_plots)
         return
     timings["build"] = time.perf_counter() - started
@@ -270,7 +274,8 @@ def _validate_frame(model, path: Path) -> None:
                f"{frame.n_elements} elements, {frame.n_dof} DOFs, {frame.total_mass / 1e3:.4g} t; f = {modes} Hz")
     click.echo(f"  rail lines: {', '.join(line.name for line in frame.rail_lines)}")
     click.echo(f"  vehicles: {len(system.vehicles)} (3D), wheels: {system.n_wheels}, DOFs: {system.n_dof}")
-    click.echo(f"  {model.steps} steps of {model.dt:g} s ({model.duration:g} s), {model.scenario.solver.scheme}, direct")
+    click.echo(f"  {model.steps} steps of {model.dt:g} s ({model.duration:g} s), {model.scenario.solver.scheme}, "
+               f"{model.scenario.solver.linear_solver}")
 
 
 def _band(text: str) -> tuple[float, float]:

@@ -23,6 +23,8 @@ from tikwrc.solve.runsize import MAX_STEPS
 
 #: the frame's lowest frequencies reported (Hz)
 N_FREQUENCIES = 6
+#: the most memory the 3D history (every DOF at every step) may take
+HISTORY_BYTES = 4 * 2 ** 30
 #: an (x, y, z) probe is the node within this distance (m)
 PROBE_TOLERANCE = 0.01
 
@@ -53,6 +55,13 @@ class FrameModel:
         """m, between the first and the last support."""
         stations = self.frame.support_stations
         return float(stations[-1] - stations[0])
+
+
+def with_linear_solver(model: FrameModel, linear_solver: str) -> FrameModel:
+    """The model with its scenario's ``solver.linear_solver`` set (a command line's or an API
+    call's choice over the scenario's)."""
+    solver = dataclasses.replace(model.scenario.solver, linear_solver=linear_solver)
+    return dataclasses.replace(model, scenario=dataclasses.replace(model.scenario, solver=solver))
 
 
 def _car_parameters(vehicle: Vehicle) -> CarParameters:
@@ -139,6 +148,12 @@ def build_frame_model(scenario: FrameScenario) -> FrameModel:
     system = FrameCrossing(frame, tuple(vehicles), start + np.array(positions), speed, profiles=rails,
                            alignments=alignments, rayleigh=(float(rayleigh[0]), float(rayleigh[1])),
                            gravity=scenario.solver.gravity)
+    history_bytes = 8 * (steps + 1) * system.n_dof
+    if history_bytes > HISTORY_BYTES:
+        raise scenario.error("solver.duration", f"the 3D run keeps every DOF at every step: {steps + 1:,} steps × "
+                                                f"{system.n_dof:,} DOFs would take {history_bytes / 2 ** 30:.1f} GiB "
+                                                f"(at most {HISTORY_BYTES / 2 ** 30:g}); a shorter solver.duration or "
+                                                f"a larger solver.dt")
     index = {int(n): k for k, n in enumerate(frame.node_ids)}
     if scenario.output.probes is None:
         probes = [int(line.nodes[np.argmin(np.abs(frame.coordinates[line.nodes, 0] - (start + 0.5 * length)))])
@@ -167,4 +182,4 @@ def build_frame_model(scenario: FrameScenario) -> FrameModel:
                       probes=np.array(probes), frequencies=freqs, labels=labels)
 
 
-__all__ = ["FrameModel", "build_frame_model"]
+__all__ = ["FrameModel", "build_frame_model", "with_linear_solver"]

@@ -24,7 +24,9 @@ readers, so a key means what it means in 2D. What is the frame's own:
 
 A position is x along the track from the bridge's start (its first support). The 3D crossing
 runs at constant speed with Newmark's average acceleration or HHT-α (``scheme = "hht"``,
-``alpha``) and scipy's direct solve (``solver.linear_solver = "direct"``, the default here).
+``alpha``), stepped by the Taichi kernel (``solver.linear_solver = "cg"``, the default: PCG on
+the contact springs, ``cg_tolerance`` and ``cg_max_iterations`` its controls) or by scipy's
+direct solve of every contact pass (``"direct"``, the reference).
 """
 
 from __future__ import annotations
@@ -233,16 +235,14 @@ def frame_scenario_from_dict(data: dict, source: str = "<scenario>", overrides: 
         if rail.defects:
             raise table.error(key, "local defects and wheel flats are for the 2D runs")
     solver_table = table.table("solver", required=True)
-    chosen = solver_table.data.get("linear_solver")
+    if "preconditioner" in solver_table.data:
+        raise table.error("solver.preconditioner", "the 3D kernel's preconditioner is the contact springs' own (the "
+                                                   "2D band's choices do not apply): leave the key out")
     solver = _parse_solver(solver_table)
     if solver.scheme not in ("newmark", "hht") or (solver.scheme == "newmark"
                                                    and (solver.beta, solver.gamma) != (0.25, 0.5)):
         raise table.error("solver.scheme", "the 3D crossing steps with Newmark's average acceleration (scheme = "
                                            "\"newmark\", beta = 1/4, gamma = 1/2) or HHT-alpha (scheme = \"hht\")")
-    if chosen == "cg":
-        raise table.error("solver.linear_solver", 'the Taichi kernels do not step the 3D crossing yet: it runs with '
-                                                  'scipy\'s direct solve (linear_solver = "direct", the default here)')
-    solver = dataclasses.replace(solver, linear_solver="direct")
     output = _parse_frame_output(table.table("output"))
     table.finish()
     return FrameScenario(name=name, description=description, speed=speed, bridge=bridge, vehicles=tuple(vehicles),

@@ -21,6 +21,7 @@ from tikwrc.config.frame_model import FrameModel
 from tikwrc.output.outdir import output_folder
 from tikwrc.output.results import write_summary
 from tikwrc.solve.frame_direct import FrameHistory, simulate_frame_direct
+from tikwrc.solve.frame_kernels import KernelSetup, PcgSettings, simulate_frame_kernels
 
 #: EN 1990 A2 (A2.4.4.2.2): the deck twist is measured over 3 m, for the standard gauge
 TWIST_BASE, STANDARD_GAUGE = 3.0, 1.435
@@ -30,12 +31,14 @@ TWIST_STEP = 0.5
 
 @dataclass(frozen=True)
 class FrameResult:
-    """A 3D run: its model, history, summary and wall time (s)."""
+    """A 3D run: its model, history, summary and wall time (s); ``setup``: the kernel run's
+    (None for the direct solve)."""
 
     model: FrameModel
     history: FrameHistory
     summary: dict
     wall_time: float
+    setup: KernelSetup | None = None
 
 
 def _body_rows(model: FrameModel) -> list[tuple[str, int]]:
@@ -76,8 +79,24 @@ def deck_twist(model: FrameModel, u: np.ndarray) -> np.ndarray:
     return np.max(np.abs(cant[1] - cant[0]), axis=1) * STANDARD_GAUGE / spacing
 
 
-def summarize_frame(model: FrameModel, history: FrameHistory, wall_time: float) -> dict:
-    """The ``summary.json`` dictionary of a 3D run (SI units; keys are a public format)."""
+def _solver_summary(history: FrameHistory, setup: KernelSetup | None) -> dict:
+    """The linear solver's part of the summary: PCG's iterations per step and the kernel's
+    preconditioner and times (None for the direct solve)."""
+    if setup is None or history.iterations is None:
+        return {"solver": "direct", "pcg_iterations_mean": None, "pcg_iterations_max": None, "kernel": None}
+    steps = history.iterations[1:]
+    return {"solver": "cg", "pcg_iterations_mean": float(steps.mean()) if len(steps) else 0.0,
+            "pcg_iterations_max": int(steps.max(initial=0)),
+            "kernel": {"preconditioner_window": setup.window if np.isfinite(setup.window) else None,
+                       "preconditioner_band": setup.band, "table_entries": setup.table_entries,
+                       "factor_seconds": setup.factor_seconds, "table_seconds": setup.table_seconds,
+                       "seconds_per_step": setup.kernel_seconds / setup.kernel_steps if setup.kernel_steps else None}}
+
+
+def summarize_frame(model: FrameModel, history: FrameHistory, wall_time: float,
+                    setup: KernelSetup | None = None) -> dict:
+    """The ``summary.json`` dictionary of a 3D run (SI units; keys are a public format);
+    ``setup``: the kernel run's (None: the direct solve)."""
     frame, system = model.frame, model.system
     probes = []
     for node in model.probes:
@@ -106,7 +125,7 @@ def summarize_frame(model: FrameModel, history: FrameHistory, wall_time: float) 
         "speed": system.speed,
         "scheme": model.scenario.solver.scheme,
         "alpha": model.scenario.solver.alpha if model.scenario.solver.scheme == "hht" else None,
-        "solver": "direct",
+        **_solver_summary(history, setup),
         "wall_time": wall_time,
         "probes": probes,
         "contact_force_min": float(history.contact_force.min()),
@@ -183,15 +202,23 @@ def plot_frame_history(model: FrameModel, history: FrameHistory, out_dir: Path) 
 
 
 def run_frame(model: FrameModel) -> FrameResult:
-    """The 3D crossing (scipy's direct Newmark solve); Ctrl-C returns the steps finished."""
+    """The 3D crossing by its scenario's linear solver: the Taichi kernel (``cg``; Taichi
+    initialised by the caller) or scipy's direct solve; Ctrl-C returns the steps finished."""
     started = time.perf_counter()
     solver = model.scenario.solver
-    history = simulate_frame_direct(model.system, model.dt, model.steps, interruptible=True,
-                                    max_passes=solver.contact_max_iterations,
-                                    alpha=solver.alpha if solver.scheme == "hht" else 0.0)
+    alpha = solver.alpha if solver.scheme == "hht" else 0.0
+    setup = None
+    if solver.linear_solver == "direct":
+        history = simulate_frame_direct(model.system, model.dt, model.steps, interruptible=True,
+                                        max_passes=solver.contact_max_iterations, alpha=alpha)
+    else:
+        settings = PcgSettings(tolerance=solver.cg_tolerance, max_iterations=solver.cg_max_iterations)
+        history, setup = simulate_frame_kernels(model.system, model.dt, model.steps, interruptible=True,
+                                                max_passes=solver.contact_max_iterations, alpha=alpha,
+                                                settings=settings)
     wall = time.perf_counter() - started
-    return FrameResult(model=model, history=history, summary=summarize_frame(model, history, wall),
-                       wall_time=wall)
+    return FrameResult(model=model, history=history, summary=summarize_frame(model, history, wall, setup),
+                       wall_time=wall, setup=setup)
 
 
 def run_frame_into(model: FrameModel, out_dir: Path, plots: bool = True) -> tuple[FrameResult, list[Path]]:

@@ -40,15 +40,19 @@ class KernelArrays:
     """The kernel's arrays by name (:data:`tikwrc.kernels.layout.ARGUMENTS`) where the kernels
     can reach them. On a CPU backend these are the numpy arrays themselves, which the kernels
     read and write in place (no second copy of the state, no copy kernels for Taichi to
-    compile at start-up); on a GPU, Taichi ndarrays uploaded once. :meth:`read` gives one back
+    compile at start-up); on a GPU, Taichi ndarrays uploaded once. ``arguments``: the kernel's
+    arrays by role (the 2D kernel's by default). :meth:`read` gives one back
     as numpy (a view on the CPU: read it before the next launch)."""
 
-    def __init__(self, host: dict[str, np.ndarray], arch: str):
+    def __init__(self, host: dict[str, np.ndarray], arch: str,
+                 arguments: dict[str, dict[str, tuple[str, int]]] = L.ARGUMENTS):
         self.on_host = arch in HOST_ARCHES
         self.arrays: dict[str, Any] = {}
-        for members in L.ARGUMENTS.values():
+        self.dtypes: dict[str, np.dtype] = {}
+        for members in arguments.values():
             for name, (dtype, _) in members.items():
                 array = np.ascontiguousarray(host[name], dtype=np.int32 if dtype == L.I32 else np.float64)
+                self.dtypes[name] = array.dtype
                 if self.on_host:
                     self.arrays[name] = array
                 else:
@@ -62,6 +66,13 @@ class KernelArrays:
     def read(self, name: str) -> np.ndarray:
         """Array ``name`` as numpy."""
         return self.arrays[name] if self.on_host else self.arrays[name].to_numpy()
+
+    def write(self, name: str, values: np.ndarray) -> None:
+        """Fill array ``name`` with ``values`` (its shape and dtype)."""
+        if self.on_host:
+            self.arrays[name][...] = values
+        else:
+            self.arrays[name].from_numpy(np.ascontiguousarray(values, dtype=self.dtypes[name]))
 
 
 def _unpack_chunk(hist: np.ndarray, counts: tuple[int, int, int, int, int]) -> dict[str, np.ndarray]:

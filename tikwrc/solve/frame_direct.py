@@ -47,6 +47,8 @@ class FrameHistory:
     passes: np.ndarray
     #: per step: the contact status had not settled within the passes allowed
     unsettled: np.ndarray
+    #: per step: the PCG iterations of the Taichi kernel's run (None: the direct solve's)
+    iterations: np.ndarray | None = None
     #: stopped by Ctrl-C: the arrays hold the steps finished
     interrupted: bool = False
     #: why the run stopped early as diverged (None: it did not)
@@ -153,6 +155,23 @@ def _internal(system: FrameCrossing, k, c, u: np.ndarray, v: np.ndarray, rows: t
             - _spring_loads(system, g_v, g_l, r_v, r_l, status))
 
 
+def step_constants(dt: float, alpha: float) -> tuple[float, tuple[float, ...], float]:
+    """HHT-α's γ = 1/2 − α, Newmark's a0…a5 for β = (1 − α)²/4 (u_{n+1} = u + …: a0 = 1/(β dt²),
+    a1 = γ/(β dt), a2 = 1/(β dt), a3 = 1/(2β) − 1, a4 = γ/β − 1, a5 = dt (γ/β − 2)/2) and the
+    springs' scale 1 + α."""
+    gamma, beta = 0.5 - alpha, 0.25 * (1.0 - alpha) ** 2
+    constants = (1.0 / (beta * dt ** 2), gamma / (beta * dt), 1.0 / (beta * dt), 0.5 / beta - 1.0, gamma / beta - 1.0,
+                 0.5 * dt * (gamma / beta - 2.0))
+    return gamma, constants, 1.0 + alpha
+
+
+def step_matrix(system: FrameCrossing, dt: float, alpha: float) -> sp.csr_matrix:
+    """The step's constant matrix ``a0 M + (1 + α)(K + a1 C)`` (no contact springs)."""
+    m, k, c = system.matrices()
+    _, (a0, a1, *_), scale = step_constants(dt, alpha)
+    return (a0 * m + scale * (k + a1 * c)).tocsr()
+
+
 @pinned
 def simulate_frame_direct(system: FrameCrossing, dt: float, steps: int, interruptible: bool = False,
                           max_passes: int = MAX_PASSES, alpha: float = 0.0) -> FrameHistory:
@@ -163,11 +182,8 @@ def simulate_frame_direct(system: FrameCrossing, dt: float, steps: int, interrup
     Newmark's relations. With ``interruptible``, Ctrl-C ends the run with the steps finished
     (marked ``interrupted``)."""
     m, k, c = system.matrices()
-    gamma, beta = 0.5 - alpha, 0.25 * (1.0 - alpha) ** 2
-    a0, a1, a2 = 1.0 / (beta * dt ** 2), gamma / (beta * dt), 1.0 / (beta * dt)
-    a3, a4, a5 = 0.5 / beta - 1.0, gamma / beta - 1.0, 0.5 * dt * (gamma / beta - 2.0)
-    scale = 1.0 + alpha
-    base = (a0 * m + scale * (k + a1 * c)).tocsr()
+    gamma, (a0, a1, a2, a3, a4, a5), scale = step_constants(dt, alpha)
+    base = step_matrix(system, dt, alpha)
     loads = system.loads()
     u, v, a, status = initial_state(system)
     n_w = system.n_wheels
@@ -214,4 +230,5 @@ def simulate_frame_direct(system: FrameCrossing, dt: float, steps: int, interrup
                         interrupted=done < steps and divergence is None, divergence=divergence)
 
 
-__all__ = ["FrameHistory", "FrameSolveError", "initial_state", "simulate_frame_direct", "static_state"]
+__all__ = ["FrameHistory", "FrameSolveError", "initial_state", "simulate_frame_direct", "static_state", "step_constants",
+           "step_matrix"]

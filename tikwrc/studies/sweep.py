@@ -91,7 +91,8 @@ def frame_speed_ratio(model, speed: float) -> float:
     return speed / (2.0 * model.length * vertical[0]) if vertical else math.nan
 
 
-def _frame_row(scenario_path: str, overrides: list[str], speed: float, scenario_digest: str | None) -> dict:
+def _frame_row(scenario_path: str, overrides: list[str], speed: float, scenario_digest: str | None,
+               arch: str = "cpu") -> dict:
     """One 3D sweep row (a frame bridge), as :func:`run_speed`."""
     from tikwrc.config.frame_model import build_frame_model
     from tikwrc.config.frame_scenario import frame_scenario_from_dict
@@ -104,6 +105,10 @@ def _frame_row(scenario_path: str, overrides: list[str], speed: float, scenario_
         raise SweepError(f"{scenario_path}: the scenario changed while the sweep ran; its rows would mix two models")
     scenario = dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, duration=None))
     model = build_frame_model(scenario)
+    if scenario.solver.linear_solver == "cg":
+        from tikwrc import runtime
+
+        runtime.init(arch)
     summary = run_frame(model).summary
     if summary["diverged"]:
         raise DivergedError(f"{scenario_path}: at speed {speed:g} m/s the run diverged ({summary['divergence']})")
@@ -141,7 +146,7 @@ def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch
     from tikwrc.output.runner import run
 
     if is_frame(load_scenario_data(scenario_path, _sweep_overrides(overrides, speed))[0]):
-        return _frame_row(scenario_path, _sweep_overrides(overrides, speed), speed, scenario_digest)
+        return _frame_row(scenario_path, _sweep_overrides(overrides, speed), speed, scenario_digest, arch)
     runtime.init(arch)
     scenario = load_scenario(scenario_path, _sweep_overrides(overrides, speed))
     if scenario_digest is not None and digest(scenario_identity(scenario, PER_ROW_KEYS)) != scenario_digest:
