@@ -1,6 +1,6 @@
 """Taichi: the 3D crossing's step (a frame bridge, 3D vehicles, the WRC element per wheel,
 vertical and lateral), a chunk of steps in one launch; the algorithm is
-:mod:`tikwrc.solve.frame_pcg`'s.
+:mod:`tikwrc.solve.frame_kernels`'s.
 
 Each step: the Newmark (or HHT-α) right-hand side from the CSRs of M and C; the wheels located
 on their rail lines' elements (binary search, Hermite weights in both planes, the railhead's
