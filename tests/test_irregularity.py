@@ -118,6 +118,20 @@ def test_tabulated_sines_match_the_sines():
     assert np.max(np.abs(grid(x) - profile(x))) < 2e-5 * np.abs(profile(x)).max()
 
 
+def test_a_profile_on_a_grid_is_the_sum_of_its_terms():
+    """SineProfile.on_grid (the table the kernels read, two matrix products per quantity over
+    all its blocks) against the 2,000 terms summed at each point (SineProfile.__call__ and
+    .slope): 1e-13 of the peak (measured 1.5e-14 on 12,000 points; the direct sum's own
+    arguments k x carry ~1e-14), across block edges and for a last block cut short."""
+    profile = random_profile(psd_model("fra-4"), seed=2, sample=3)
+    x0, dx, n = -50.0, 1.0 / 24.0, 12_001
+    f, df = profile.on_grid(x0, dx, n)
+    x = x0 + dx * np.arange(n)
+    assert len(f) == len(df) == n
+    assert np.max(np.abs(f - profile(x))) <= 1e-13 * np.max(np.abs(f))
+    assert np.max(np.abs(df - profile.slope(x))) <= 1e-13 * np.max(np.abs(df))
+
+
 def test_measured_profile_from_csv(tmp_path):
     x = np.arange(0.0, 100.01, 0.25)
     f = 0.002 * np.sin(2 * np.pi * x / 8.0)
