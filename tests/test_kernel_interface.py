@@ -17,7 +17,8 @@ SCALARS = ["step0", "n_steps", "spread", "scheme", "modal", "effects", "linearis
 
 
 def test_the_kernel_signature_is_the_layouts_roles_then_its_scalars():
-    from tikwrc.kernels.advance import DTYPES, PACKS, advance
+    from tikwrc.kernels.advance import PACKS, advance
+    from tikwrc.kernels.packs import DTYPES
 
     parameters = inspect.signature(advance).parameters
     assert list(parameters) == list(L.ARGUMENTS) + SCALARS

@@ -665,10 +665,10 @@ def scenarios() -> None:
     if not shipped:
         _fail("no shipped scenarios installed")
     width = max(len(n) for n in shipped)
+    from tikwrc.config.frame_scenario import load_any_scenario
+
     for name, path in shipped.items():
         try:
-            from tikwrc.config.frame_scenario import load_any_scenario
-
             scenario = load_any_scenario(path)
             line = scenario.description or scenario.name
         except ScenarioError as err:

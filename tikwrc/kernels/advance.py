@@ -15,6 +15,7 @@ from tikwrc.kernels.effects import load_effects
 from tikwrc.kernels.explicit import explicit_step
 from tikwrc.kernels.layout import ARGUMENTS, ARRAY_NAMES, PAR_DT
 from tikwrc.kernels.newmark import newmark_step
+from tikwrc.kernels.packs import fill_packs, pack_members, pack_types
 
 #: the implicit schemes' compile-time codes (tikwrc.base.registry.SCHEMES)
 NEWMARK, HHT = SCHEMES["newmark"].code, SCHEMES["hht"].code
@@ -25,11 +26,8 @@ NEWMARK, HHT = SCHEMES["newmark"].code, SCHEMES["hht"].code
 #: so the samples of a batch run on all cores.
 SAMPLE_STRIDE = 512
 
-DTYPES = {"f64": ti.f64, "i32": ti.i32}
 #: one argument pack type per role of :data:`tikwrc.kernels.layout.ARGUMENTS`, its members by name
-PACKS = {role: ti.types.argpack(**{name: ti.types.ndarray(dtype=DTYPES[dtype], ndim=ndim)
-                                   for name, (dtype, ndim) in members.items()})
-         for role, members in ARGUMENTS.items()}
+PACKS = pack_types(ARGUMENTS)
 ModelPack, VehiclesPack, AxlesPack, RailPack, StatePack, WorkPack, HistoryPack = PACKS.values()
 
 #: the kernel functions' namespace ``S``: every array by name, and ``modal`` (compile time: a
@@ -39,9 +37,8 @@ Arrays = namedtuple("Arrays", ARRAY_NAMES + ("modal", "effects", "linearised", "
 
 def namespace(packs, modal, effects, linearised, defects, wide) -> Arrays:
     """The kernel functions' ``S`` from the argument packs (called at compile time)."""
-    members = {name: getattr(pack, name) for pack, role in zip(packs, ARGUMENTS) for name in ARGUMENTS[role]}
     return Arrays(modal=modal, effects=effects, linearised=linearised, defects=defects,  # type: ignore[call-arg]
-                  wide=wide, **members)
+                  wide=wide, **pack_members(packs, ARGUMENTS))
 
 
 @ti.func
@@ -93,4 +90,4 @@ def advance(model: ModelPack, vehicles: VehiclesPack, axles: AxlesPack, rail: Ra
 
 def pack_arguments(arrays: dict) -> dict:
     """The kernel's argument packs (role -> pack) from device ndarrays by name."""
-    return {role: PACKS[role](**{name: arrays[name] for name in members}) for role, members in ARGUMENTS.items()}
+    return fill_packs(PACKS, ARGUMENTS, arrays)

@@ -21,6 +21,7 @@ from collections import namedtuple
 
 import taichi as ti
 
+from tikwrc.kernels.contact import hermite
 from tikwrc.kernels.frame_layout import (
     ARGUMENTS,
     ARRAY_NAMES,
@@ -65,18 +66,22 @@ from tikwrc.kernels.frame_layout import (
     SW_X,
     SW_Z,
 )
+from tikwrc.kernels.packs import fill_packs, pack_members, pack_types
 
-DTYPES = {"f64": ti.f64, "i32": ti.i32}
-PACKS = {role: ti.types.argpack(**{name: ti.types.ndarray(dtype=DTYPES[dtype], ndim=ndim)
-                                   for name, (dtype, ndim) in members.items()})
-         for role, members in ARGUMENTS.items()}
+#: one argument pack type per role of :data:`tikwrc.kernels.frame_layout.ARGUMENTS`
+PACKS = pack_types(ARGUMENTS)
 FrameModelPack, FrameStatePack, FrameWorkPack, FrameHistoryPack = PACKS.values()
 Arrays = namedtuple("Arrays", ARRAY_NAMES)  # type: ignore[misc]
 
 
 def namespace(packs) -> Arrays:
     """The kernel functions' ``S``: every array by name (called at compile time)."""
-    return Arrays(**{name: getattr(pack, name) for pack, role in zip(packs, ARGUMENTS) for name in ARGUMENTS[role]})
+    return Arrays(**pack_members(packs, ARGUMENTS))
+
+
+def pack_arguments(arrays: dict) -> dict:
+    """The kernel's argument packs (role -> pack) from its arrays by name."""
+    return fill_packs(PACKS, ARGUMENTS, arrays)
 
 
 @ti.func
@@ -163,8 +168,7 @@ def locate(S: ti.template(), s, t):
             length = S.line_x[line, lo + 1] - S.line_x[line, lo]
             local = ti.min(ti.max(x - S.line_x[line, lo], 0.0), length)
             xi = local / length
-            shape = ti.Vector([1.0 - 3.0 * xi ** 2 + 2.0 * xi ** 3, local * (1.0 - xi) ** 2,
-                               3.0 * xi ** 2 - 2.0 * xi ** 3, local * (xi ** 2 - xi)])
+            shape = hermite(local, length)
             head = S.line_head[line]
             lateral = ti.Vector([shape[0], -shape[1], shape[2], -shape[3], head * (1.0 - xi), head * xi])
             for k in ti.static(range(4)):
@@ -194,6 +198,15 @@ def row_dot(S: ti.template(), c, src: ti.template()):
 def extension(S: ti.template(), c, src: ti.template()):
     """Spring c's ``G u − r`` for u = ``dw[src]``."""
     return row_dot(S, c, src) - S.sw[SW_PROF, c]
+
+
+@ti.func
+def add_springs(S: ti.template(), dst: ti.template(), src: ti.template(), factor):
+    """``dw[dst] += factor Gᵀ sw[src]`` over the springs of the trial status."""
+    for c in range(2 * S.fi[FI_WHEELS]):
+        if S.trial[c // 2] != 0:
+            for k in range(SLOTS):
+                S.dw[dst, S.c_dof[c, k]] += factor * S.c_w[c, k] * S.sw[src, c]
 
 
 @ti.func
@@ -286,11 +299,9 @@ def springs_pass(S: ti.template(), s):
     for i in range(n):
         S.dw[DW_VEC, i] = S.dw[DW_RHS, i]
     for c in range(n_c):
-        if S.trial[c // 2] != 0:
-            for k in range(SLOTS):
-                S.dw[DW_VEC, S.c_dof[c, k]] -= S.c_w[c, k] * S.sw[SW_LAM, c]
-        else:
+        if S.trial[c // 2] == 0:
             S.sw[SW_LAM, c] = 0.0
+    add_springs(S, DW_VEC, SW_LAM, -1.0)
     factor_solve(S, DW_VEC, DW_TRIAL_U)
     reference = 0.0
     residual = 0.0
@@ -316,10 +327,7 @@ def springs_pass(S: ti.template(), s):
             iteration += 1
             for i in range(n):
                 S.dw[DW_VEC, i] = 0.0
-            for c in range(n_c):
-                if S.trial[c // 2] != 0:
-                    for k in range(SLOTS):
-                        S.dw[DW_VEC, S.c_dof[c, k]] += S.c_w[c, k] * S.sw[SW_DIR, c]
+            add_springs(S, DW_VEC, SW_DIR, 1.0)
             factor_solve(S, DW_VEC, DW_SOLVED)
             curvature = 0.0
             for c in range(n_c):
@@ -482,4 +490,4 @@ def frame_advance(model: FrameModelPack, state: FrameStatePack, work: FrameWorkP
             frame_step(S, s, step0 + s, hht)
 
 
-__all__ = ["PACKS", "frame_advance"]
+__all__ = ["PACKS", "frame_advance", "pack_arguments"]

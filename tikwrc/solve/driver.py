@@ -58,7 +58,7 @@ class KernelArrays:
                 else:
                     import taichi as ti
 
-                    from tikwrc.kernels.advance import DTYPES
+                    from tikwrc.kernels.packs import DTYPES
 
                     self.arrays[name] = ti.ndarray(DTYPES[dtype], array.shape)
                     self.arrays[name].from_numpy(array)

@@ -42,6 +42,7 @@ from tikwrc.solve.frame_direct import (
     MAX_PASSES,
     FrameHistory,
     FrameSolveError,
+    _forces,
     _internal,
     initial_state,
     step_constants,
@@ -173,14 +174,13 @@ class KernelSetup:
     kernel_steps: int = 0
 
 
-def choose_window(system: FrameCrossing, settings: PcgSettings) -> float:
+def choose_window(settings: PcgSettings, table_dofs: int, n_wheels: int) -> float:
     """The preconditioner's window (m): ``settings.window`` where given; else the whole bridge
-    (inf) where its table and the springs' dense band are small (the preconditioner is then the
-    exact capacitance), :data:`LOCAL_WINDOW` otherwise."""
+    (inf) where its table (``table_dofs``, the DOFs the springs touch) and the springs' dense band
+    are small (the preconditioner is then the exact capacitance), :data:`LOCAL_WINDOW` otherwise."""
     if settings.window is not None:
         return float(settings.window)
-    dofs, _, _ = coupling_dofs(system)
-    if len(dofs) <= WHOLE_TABLE_DOFS and 2 * system.n_wheels <= WHOLE_BAND_SPRINGS:
+    if table_dofs <= WHOLE_TABLE_DOFS and 2 * n_wheels <= WHOLE_BAND_SPRINGS:
         return float("inf")
     return LOCAL_WINDOW
 
@@ -258,10 +258,10 @@ def pack(system: FrameCrossing, dt: float, alpha: float, max_passes: int, settin
     except RuntimeError as err:
         raise FrameSolveError(f"the constant part of the step's system is singular ({err})") from None
     factored = time.perf_counter()
-    window = choose_window(system, settings)
 
     # the table of A⁻¹ between the DOFs the springs touch, sorted by block and x
     dofs, x, block = coupling_dofs(system)
+    window = choose_window(settings, len(dofs), system.n_wheels)
     order_q = np.lexsort((dofs, np.nan_to_num(x, nan=0.0), block))
     dofs, x, block = dofs[order_q], x[order_q], block[order_q]
     frame = system.frame
@@ -300,7 +300,8 @@ def pack(system: FrameCrossing, dt: float, alpha: float, max_passes: int, settin
     e_tab = np.where(e_dof >= 0, position[np.maximum(e_dof, 0)], -1)
 
     u, v, a, status = initial_state(system)
-    fint = _internal(system, k, c, u, v, system.contact_rows(0.0), status) if alpha else np.zeros_like(u)
+    springs = system.contact_rows(0.0)
+    fint = _internal(system, k, c, u, v, springs, status) if alpha else np.zeros_like(u)
     n = system.n_dof
     band = _band(system.wheel_x0[order], window)
     n_c = 2 * n_w
@@ -312,12 +313,10 @@ def pack(system: FrameCrossing, dt: float, alpha: float, max_passes: int, settin
     fi = np.zeros(FL.N_FI, dtype=np.int32)
     fi[FL.FI_DOF], fi[FL.FI_WHEELS], fi[FL.FI_BAND] = n, n_w, band
     fi[FL.FI_MAX_ITERATIONS], fi[FL.FI_MAX_PASSES] = settings.max_iterations, max_passes
-    g_v, g_l, r_v, r_l = system.contact_rows(0.0)
-    forces = scale * np.stack([system.wheel_contact_stiffness * (g_v @ u - r_v),
-                               system.wheel_lateral_stiffness * (g_l @ u - r_l)], axis=1)
-    first = np.where(status[:, None], forces, 0.0)[order].ravel()
+    # the springs' forces λ = s K (G u − r) of the static state, PCG's first iterate
+    vertical, lateral = _forces(system, u, springs, status)
     sw = np.zeros((FL.N_SW, max(n_c, 1)))
-    sw[FL.SW_LAM, :n_c] = first
+    sw[FL.SW_LAM, :n_c] = scale * np.stack([-vertical, lateral], axis=1)[order].ravel()
     arrays = {"fp": fp, "fi": fi, **_csrs((m, c, k)), **factor_arrays(factor),
               "loads": system.loads(), "w_x0": system.wheel_x0[order], "w_line": line_of, "w_dof": vehicle,
               "w_tab": position[vehicle], "c_k": stiffness.ravel(), "line_x": line_x,
@@ -363,8 +362,7 @@ def simulate_frame_kernels(system: FrameCrossing, dt: float, steps: int, interru
     backend :func:`tikwrc.runtime.init` chose): the same start, steps, contact passes, outputs;
     the history's ``iterations`` are PCG's per step. Ctrl-C (``interruptible``) keeps the chunks
     finished."""
-    from tikwrc.kernels.frame3d import PACKS, frame_advance
-    from tikwrc.kernels.frame_layout import ARGUMENTS
+    from tikwrc.kernels.frame3d import frame_advance, pack_arguments
     from tikwrc.runtime import require
 
     arch = require()
@@ -374,9 +372,8 @@ def simulate_frame_kernels(system: FrameCrossing, dt: float, steps: int, interru
     chunk = int(np.clip(CHUNK_VALUES // max(system.n_dof, 1), 1, 256))
     chunk = max(1, min(chunk, steps))
     host, order, setup = pack(system, dt, alpha, max_passes, settings, chunk)
-    device = KernelArrays(host, arch, ARGUMENTS)
-    packs = {role: PACKS[role](**{name: device.arrays[name] for name in members})
-             for role, members in ARGUMENTS.items()}
+    device = KernelArrays(host, arch, FL.ARGUMENTS)
+    packs = pack_arguments(device.arrays)
     n_w = system.n_wheels
     back = np.argsort(order)
     u0 = host["u"].copy()
@@ -385,11 +382,8 @@ def simulate_frame_kernels(system: FrameCrossing, dt: float, steps: int, interru
     contact = np.zeros((steps + 1, n_w), dtype=bool)
     passes, iterations = np.zeros(steps + 1, dtype=int), np.zeros(steps + 1, dtype=int)
     unsettled = np.zeros(steps + 1, dtype=bool)
-    rows0 = system.contact_rows(0.0)
     out_u[0], contact[0] = u0, host["status"][back] > 0
-    g_v, g_l, r_v, r_l = rows0
-    forces[0] = np.where(contact[0], -system.wheel_contact_stiffness * (g_v @ u0 - r_v), 0.0)
-    laterals[0] = np.where(contact[0], system.wheel_lateral_stiffness * (g_l @ u0 - r_l), 0.0)
+    forces[0], laterals[0] = _forces(system, u0, system.contact_rows(0.0), contact[0])
     bound = DIVERGENCE_FACTOR * float(np.max(np.abs(u0), initial=0.0)) + 1.0
     done, divergence = 0, None
     kernel_seconds = 0.0
