@@ -80,8 +80,16 @@ def main() -> None:
     difference = np.max(np.abs(a - b)) / np.max(np.abs(b))
     verdict = "ok" if difference <= 1e-8 else "FAILED"
     print(f"same response: max relative difference of the midspan histories {difference:.2e} (<= 1e-8: {verdict})")
-    print(f"targets: wall <= 60 s: {'met' if wall <= 60 else 'missed'}; <= 0.5 ms per step: "
-          f"{'met' if per_step <= 5e-4 else 'missed'}; >= 10x scipy: {'met' if ref_per_step / per_step >= 10 else 'missed'}")
+    ratio = ref_per_step / per_step
+    print(f"targets (issue 16): wall <= 40 s: {_verdict(wall, 40.0, below=True)}; <= 0.35 ms per step: "
+          f"{_verdict(1e3 * per_step, 0.35, below=True)}; >= 20x scipy: {_verdict(ratio, 20.0, below=False)}")
+
+
+def _verdict(value: float, target: float, below: bool) -> str:
+    """'met', or 'missed by N %' (how far ``value`` is from ``target``)."""
+    if (value <= target) if below else (value >= target):
+        return "met"
+    return f"missed by {100.0 * abs(value - target) / target:.0f} %"
 
 
 if __name__ == "__main__":

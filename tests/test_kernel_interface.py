@@ -26,9 +26,57 @@ def test_the_kernel_signature_is_the_layouts_roles_then_its_scalars():
         pack = parameters[role].annotation
         assert pack is PACKS[role]
         assert list(pack.members) == list(members), role
-        for name, (dtype, ndim) in members.items():
+        for name, (dtype, _) in members.items():  # every array flat: its shape in ipar
             assert pack.members[name].dtype == DTYPES[dtype], name
-            assert pack.members[name].ndim == ndim, name
+            assert pack.members[name].ndim == 1, name
+
+
+def test_the_arrays_travel_flat_with_their_shapes_after_the_integer_parameters():
+    """KernelArrays passes each array flat (a view of the host array on the CPU) and appends
+    the shapes to ipar, where the kernels' FlatArray reads its strides."""
+    from tikwrc.kernels.packs import MAX_RANK, dims_entry
+    from tikwrc.solve.driver import KernelArrays
+
+    model = model_of(scenario_table([dict(TWO_MASS, position=0.0)], dt=5e-6, duration=1e-4))
+    system = model.system
+    arrays = build_arrays(system, model.settings, default_probes(system), [system.profile],
+                          [initial_state(system)], chunk=10)
+    device = KernelArrays(arrays, "x64")
+    ipar = device.arrays["ipar"]
+    assert np.array_equal(ipar[:L.N_IPAR], arrays["ipar"])
+    assert ipar.shape == (L.N_IPAR + MAX_RANK * len(L.ARRAY_NAMES),)
+    for name in L.ARRAY_NAMES:
+        shape = arrays[name].shape
+        start = dims_entry(L.ARGUMENTS, L.SHAPES, name, 0)
+        assert tuple(ipar[start:start + len(shape)]) == shape, name
+        assert device.arrays[name].ndim == 1, name
+        if name != "ipar":  # ipar comes back with the shapes
+            assert device.read(name).shape == shape, name
+    assert np.shares_memory(device.arrays["u"], device.read("u"))
+
+
+def test_a_flat_array_is_indexed_in_its_shape():
+    """A kernel reading a flat 3-D array through FlatArray sees numpy's element (i, j, k)."""
+    import taichi as ti
+
+    from tikwrc.kernels.packs import FlatArray, array_dims
+
+    shape = (3, 5, 7)
+    values = np.arange(np.prod(shape), dtype=np.float64).reshape(shape) * 0.5
+    dims = array_dims({"r": {"values": ("f64", 3)}}, {"values": shape}).reshape(-1)
+    picks = np.array([[0, 0, 0], [2, 4, 6], [1, 3, 2], [2, 0, 5]], dtype=np.int32)
+    out = np.zeros(len(picks))
+
+    @ti.kernel
+    def pick(flat: ti.types.ndarray(dtype=ti.f64, ndim=1), table: ti.types.ndarray(dtype=ti.i32, ndim=1),
+             at: ti.types.ndarray(dtype=ti.i32, ndim=2), result: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for _ in range(1):
+            views = ti.static((FlatArray(flat, table, 0, 3),))  # ti.static takes a namespace's tuple
+            for n in range(at.shape[0]):
+                result[n] = views[0][at[n, 0], at[n, 1], at[n, 2]] + views[0].shape[2]
+
+    pick(values.reshape(-1), dims, picks, out)
+    assert out.tolist() == [values[tuple(p)] + shape[2] for p in picks]
 
 
 @pytest.mark.parametrize("scheme", ["newmark", "zhai"])

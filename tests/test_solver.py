@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from helpers import EI41, L41, MIXED, SINE, TWO_MASS, model_of, observed_order, scenario_table
 
+from tikwrc.config.model import Model
 from tikwrc.models.reference import static_midspan_deflection
 from tikwrc.output.runner import run
 from tikwrc.solve.direct import simulate_direct
@@ -161,3 +162,91 @@ def test_multi_span_chain_reports_every_span():
         assert s["static_midspan_displacement"] == pytest.approx(static_midspan_deflection(length, EI41, 50e3), rel=1e-9)
         assert s["daf"] > 1.0
     assert summary["daf"] == spans[0]["daf"]
+
+
+def _train_partly_on_the_bridge(dt: float) -> Model:
+    """A locomotive and two wagons (bogies: their wheels coupled through the sprung bodies)
+    over three continuous 25 m spans on random rail, run until the train stands inside the
+    bridge: rows before its last wheel and after its first are refactorised in part."""
+    table = scenario_table([], speed=30.0, dt=dt, duration=2.2,
+                           bridge=dict(spans=[25.0] * 3, continuous=True, E=3.5e10, I=4.2, mass_per_length=15000.0,
+                                       elements_per_span=40, damping_ratio=0.01),
+                           train=dict(name="freight", wagons=2, position=-1.0), track=dict(approach=50.0),
+                           irregularity=dict(kind="psd", psd="fra-5", seed=3),
+                           output=dict(probes=[12.5, 37.5], wheels=[0, 5]))
+    return model_of(table)
+
+
+@pytest.fixture(scope="module")
+def train_partly_on_the_bridge():
+    return _train_partly_on_the_bridge(0.001)
+
+
+def _worst(history, reference, name: str) -> float:
+    values, expected = getattr(history, name), getattr(reference, name)
+    return float(np.max(np.abs(values - expected)) / np.abs(expected).max())
+
+
+def test_a_train_with_bogies_steps_as_the_direct_solve(train_partly_on_the_bridge):
+    """Its second iteration a preconditioned Richardson step, every step, to CG's tolerance."""
+    m = train_partly_on_the_bridge
+    cg = simulate(m.system, m.settings, m.probes)[0]
+    direct = simulate_direct(m.system, m.settings, m.probes)
+    assert np.all(cg.cg_iterations[1:] == 2) and not cg.cg_unconverged.any()
+    for name in ("displacement", "wheel_displacement", "wheel_force", "acceleration"):
+        # measured 7e-11, 3e-11, 5e-9, 8e-9 (before the Richardson step: 2e-10, 2e-11, 1.5e-9, 9e-9)
+        assert _worst(cg, direct, name) <= 1e-8, name
+
+
+def test_where_the_richardson_step_is_not_enough_cg_starts_afresh():
+    """At twice the step a third of the steps need a third iteration: the Richardson step's
+    residual, then CG from there. The solution still agrees with the direct solve; its
+    derivatives do to what the tolerance leaves (the wheels' forces 3e-8, the accelerations
+    1.2e-7, as before the Richardson step: 1.1e-8, 1.3e-7)."""
+    m = _train_partly_on_the_bridge(0.002)
+    cg = simulate(m.system, m.settings, m.probes)[0]
+    direct = simulate_direct(m.system, m.settings, m.probes)
+    iterations = np.bincount(cg.cg_iterations[1:], minlength=5)
+    assert iterations[2] > 0 and iterations[3] > 0 and iterations[4:].sum() == 0 and not cg.cg_unconverged.any()
+    for name in ("displacement", "wheel_displacement"):
+        assert _worst(cg, direct, name) <= 1e-8, name  # measured 1.3e-9, 2e-10
+
+
+def test_the_band_refactorised_in_part_is_the_full_factorisation(train_partly_on_the_bridge):
+    """After the crossing's last step the kernel's L and 1/D of K̂ with the wheels eliminated
+    (refactorised each step only from the first row that changes to where the change dies out)
+    are those of a Cholesky factorisation of that whole matrix."""
+    from tikwrc.kernels import layout as L
+    from tikwrc.kernels.advance import NEWMARK, advance, pack_arguments
+    from tikwrc.models.statics import initial_state
+    from tikwrc.solve.driver import KernelArrays
+    from tikwrc.solve.packing import build_arrays
+
+    m = train_partly_on_the_bridge
+    system, steps = m.system, m.settings.steps
+    arrays = build_arrays(system, m.settings, m.probes, [system.profile], [initial_state(system)], chunk=steps)
+    device = KernelArrays(arrays, "x64")
+    advance(**pack_arguments(device.arrays), step0=0, n_steps=steps, spread=False, scheme=NEWMARK, modal=False,
+            effects=False, linearised=False, defects=False, wide=0)
+    nb = system.n_beam
+    axs, axw, axf, axi = device.read("axs")[0], device.read("axw")[0], device.read("axf"), device.read("axi")
+    on_bridge = (axi[:, L.AXI_DOF] >= 0) & (axs[:, L.AXS_STATUS] == 1) & (axs[:, L.AXS_ELEM] >= 0)
+    assert on_bridge.sum() == system.n_axles  # the whole train on the bridge
+    band = device.read("bkm")[L.BAND_KHAT]
+    matrix = np.diag(band[:, 0])
+    for k in (1, 2, 3):
+        matrix += np.diag(band[k:, k], -k) + np.diag(band[k:, k], k)
+    for w in np.flatnonzero(on_bridge):
+        kh = axf[w, L.AXF_KH]
+        weight = kh - kh * kh / axw[w, L.AXW_PIVOT]
+        dofs = device.read("edof")[axs[w, L.AXS_ELEM]]
+        matrix[np.ix_(dofs, dofs)] += weight * np.outer(axw[w, :4], axw[w, :4])
+    cholesky = np.linalg.cholesky(matrix)
+    pivot = np.diag(cholesky)
+    lower = cholesky / pivot
+    fac, dinv = device.read("fac")[0], device.read("dinv")[0]
+    assert np.max(np.abs(dinv[:nb] * pivot ** 2 - 1.0)) <= 1e-10
+    for k in (1, 2, 3):
+        assert np.max(np.abs(fac[k:nb, k] - np.diag(lower, -k))) <= 1e-10, k
+    # and it was refactorised in part: the rows ahead of the train kept from the last steps
+    assert device.read("bst")[0, L.BST_FACTOR_FROM] > 0 and device.read("bst")[0, L.BST_FACTOR_TO] < nb - 1

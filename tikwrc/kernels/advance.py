@@ -13,9 +13,9 @@ import taichi as ti
 from tikwrc.base.registry import SCHEMES
 from tikwrc.kernels.effects import load_effects
 from tikwrc.kernels.explicit import explicit_step
-from tikwrc.kernels.layout import ARGUMENTS, ARRAY_NAMES, PAR_DT
+from tikwrc.kernels.layout import ARGUMENTS, ARRAY_NAMES, PAR_DT, SHAPES
 from tikwrc.kernels.newmark import newmark_step
-from tikwrc.kernels.packs import fill_packs, pack_members, pack_types
+from tikwrc.kernels.packs import dims_entry, fill_packs, pack_members, pack_types
 
 #: the implicit schemes' compile-time codes (tikwrc.base.registry.SCHEMES)
 NEWMARK, HHT = SCHEMES["newmark"].code, SCHEMES["hht"].code
@@ -33,12 +33,15 @@ ModelPack, VehiclesPack, AxlesPack, RailPack, StatePack, WorkPack, HistoryPack =
 #: the kernel functions' namespace ``S``: every array by name, and ``modal`` (compile time: a
 #: modal bridge)
 Arrays = namedtuple("Arrays", ARRAY_NAMES + ("modal", "effects", "linearised", "defects", "wide"))  # type: ignore[misc]
+#: where ``ipar`` holds the batch's samples (the state's first extent)
+SAMPLES = dims_entry(ARGUMENTS, SHAPES, "u", 0)
 
 
 def namespace(packs, modal, effects, linearised, defects, wide) -> Arrays:
-    """The kernel functions' ``S`` from the argument packs (called at compile time)."""
+    """The kernel functions' ``S`` from the argument packs (called at compile time, inside the
+    samples' loop: :func:`tikwrc.kernels.packs.pack_members`)."""
     return Arrays(modal=modal, effects=effects, linearised=linearised, defects=defects,  # type: ignore[call-arg]
-                  wide=wide, **pack_members(packs, ARGUMENTS))
+                  wide=wide, **pack_members(packs, ARGUMENTS, SHAPES))
 
 
 @ti.func
@@ -56,12 +59,13 @@ def step(S: ti.template(), b, s, step_index, scheme: ti.template()):
 
 @ti.kernel
 def advance(model: ModelPack, vehicles: VehiclesPack, axles: AxlesPack, rail: RailPack, state: StatePack,
-            work: WorkPack, history: HistoryPack, step0: ti.i32, n_steps: ti.i32, spread: ti.template(),
-            scheme: ti.template(), modal: ti.template(), effects: ti.template(), linearised: ti.template(),
-            defects: ti.template(), wide: ti.template()):
+            work: WorkPack, history: HistoryPack, step0: ti.i32, n_steps: ti.i32,
+            spread: ti.template(), scheme: ti.template(), modal: ti.template(), effects: ti.template(),
+            linearised: ti.template(), defects: ti.template(), wide: ti.template()):
     """Advance every sample by ``n_steps`` steps of ``scheme`` (its code in :data:`tikwrc.base.registry.SCHEMES`), the
     first ending at ``(step0 + 1) dt``. The arrays come in one argument pack per role of
-    :data:`tikwrc.kernels.layout.ARGUMENTS` (:data:`PACKS`), in that order.
+    :data:`tikwrc.kernels.layout.ARGUMENTS` (:data:`PACKS`), in that order, each array flat, its
+    shape in ``ipar`` (:mod:`tikwrc.kernels.packs`).
 
     With ``spread``, the samples are spread SAMPLE_STRIDE iterations apart so that each runs on
     a thread of its own; without, they share one thread, which is 10–20 % faster per step for a
@@ -75,19 +79,22 @@ def advance(model: ModelPack, vehicles: VehiclesPack, axles: AxlesPack, rail: Ra
     local rail defects and wheel flats, ``wide`` (a half-bandwidth, or 0) the banded operations of
     that half-bandwidth (:mod:`tikwrc.kernels.band`: a track under the wheels; 0: the beam's).
     """
-    S = ti.static(namespace((model, vehicles, axles, rail, state, work, history), modal, effects, linearised,
-                            defects, wide))
     if ti.static(spread):
-        for b, j in ti.ndrange(S.u.shape[0], SAMPLE_STRIDE):
+        for b, j in ti.ndrange(model.ipar[SAMPLES], SAMPLE_STRIDE):  # type: ignore[attr-defined]
             if j == 0:
+                S = ti.static(namespace((model, vehicles, axles, rail, state, work, history), modal, effects,
+                                        linearised, defects, wide))
                 for s in range(n_steps):
                     step(S, b, s, step0 + s, scheme)
     else:
-        for b in range(S.u.shape[0]):
+        for b in range(model.ipar[SAMPLES]):  # type: ignore[attr-defined]
+            S = ti.static(namespace((model, vehicles, axles, rail, state, work, history), modal, effects,
+                                    linearised, defects, wide))
             for s in range(n_steps):
                 step(S, b, s, step0 + s, scheme)
 
 
 def pack_arguments(arrays: dict) -> dict:
-    """The kernel's argument packs (role -> pack) from device ndarrays by name."""
+    """The kernel's argument packs (role -> pack) from its flat arrays by name
+    (:attr:`tikwrc.solve.driver.KernelArrays.arrays`)."""
     return fill_packs(PACKS, ARGUMENTS, arrays)

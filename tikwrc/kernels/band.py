@@ -239,7 +239,8 @@ def wide_add_pair(S: ti.template(), b, w, e, weight, delta: ti.template()):
             rp = S.edof[e, p]
             rq = S.edof[e, q]
             hi = ti.max(rp, rq)
-            delta[b, hi, hi - ti.min(rp, rq)] += weight * S.axw[b, w, p] * S.axw[b, w, q]
+            k = hi - ti.min(rp, rq)
+            delta[b, hi, k] = delta[b, hi, k] + weight * S.axw[b, w, p] * S.axw[b, w, q]
     return first, last
 
 

@@ -36,6 +36,8 @@ from tikwrc.kernels.layout import (
     AXS_STATUS,
     AXW_PIVOT,
     BAND_KHAT,
+    BST_FACTOR_FROM,
+    BST_FACTOR_TO,
     IPAR_CG_MAX,
     IPAR_EXACT_PRECOND,
     IPAR_NAX,
@@ -187,7 +189,7 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
     per DOF for the factorisation and both sweeps).
     """
     nb = S.ipar[IPAR_NB]
-    lo = nb  # the first and last rows the wheels' terms touch (a wide band refactorises from there)
+    lo = nb  # the first and last rows the wheels' terms touch (the band is refactorised from there)
     hi = -1
     # the wheels' terms go into ``delta``, zero but at the rows they touch (reset below), so the
     # factorisation reads the constant band and the delta instead of a full copy of the band
@@ -197,21 +199,26 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
             kh = spring_stiffness(S, b, w)
             weight = kh - kh * kh / S.axw[b, w, AXW_PIVOT]
             if ti.static(S.modal):  # the diagonal of weight φφᵀ: the modal block is diagonal
+                lo = 0
+                hi = nb - 1
                 for j in range(nb):
-                    S.delta[b, j, 0] += weight * S.psi[b, w, j] * S.psi[b, w, j]
+                    S.delta[b, j, 0] = S.delta[b, j, 0] + weight * S.psi[b, w, j] * S.psi[b, w, j]
             elif ti.static(S.wide):
                 first, last = wide_add_pair(S, b, w, e, weight, S.delta)
                 lo = ti.min(lo, first)
                 hi = ti.max(hi, last)
             else:
                 d = S.edof[e, 0]
+                lo = ti.min(lo, d)
+                hi = ti.max(hi, d + 3)
                 for p in ti.static(range(4)):
                     for q in ti.static(range(p + 1)):
-                        S.delta[b, d + p, p - q] += weight * S.axw[b, w, p] * S.axw[b, w, q]
+                        term = weight * S.axw[b, w, p] * S.axw[b, w, q]
+                        S.delta[b, d + p, p - q] = S.delta[b, d + p, p - q] + term
     if ti.static(S.wide):
         wide_factor_and_forward(S, b, rhs, S.delta, lo, hi)
     else:
-        narrow_factor_and_forward(S, b, rhs)
+        narrow_factor_and_forward(S, b, rhs, lo, hi)
     if ti.static(S.modal):
         for j in range(nb):
             S.delta[b, j, 0] = 0.0
@@ -229,10 +236,24 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
 
 
 @ti.func
-def narrow_factor_and_forward(S: ti.template(), b, rhs: ti.template()):
+def narrow_factor_and_forward(S: ti.template(), b, rhs: ti.template(), lo, hi):
     """:func:`factor_and_forward`'s LDLᵀ and forward sweep on the beam's band (half-bandwidth
-    3), the last three rows in registers."""
+    3), the last three rows in registers, refactorising only the rows that change.
+
+    As :func:`tikwrc.kernels.band.wide_factor_and_forward` does for a wide band: the rows before
+    this pass's and the last pass's first wheel row (``lo``, and ``bst``'s) are the last
+    factorisation's, and the forward sweep alone runs there; from there on every row is
+    refactorised, and past both passes' last wheel rows, once three rows in a row come out the
+    same to the bit, so does every row after, and the forward sweep alone runs again. The factor
+    is exactly the full factorisation's: a bridge longer than the train is refactorised under
+    the train and for the few tens of metres ahead in which the wheels' change dies out.
+    """
     nb = S.ipar[IPAR_NB]
+    start = ti.min(lo, ti.cast(S.bst[b, BST_FACTOR_FROM], ti.i32))
+    settled_after = ti.max(hi, ti.cast(S.bst[b, BST_FACTOR_TO], ti.i32))
+    S.bst[b, BST_FACTOR_FROM] = lo
+    S.bst[b, BST_FACTOR_TO] = hi
+    same = 0
     # rows i-1, i-2, i-3: 1/D, L(i-1, i-2), L(i-1, i-3), L(i-2, i-3), y; the first rows see
     # zeros above them (the band holds no coupling to rows before the first)
     d1 = 0.0
@@ -245,25 +266,44 @@ def narrow_factor_and_forward(S: ti.template(), b, rhs: ti.template()):
     y2 = 0.0
     y3 = 0.0
     for i in range(nb):
-        u3 = S.bkm[BAND_KHAT, i, 3] + S.delta[b, i, 3]
-        u2 = S.bkm[BAND_KHAT, i, 2] + S.delta[b, i, 2] - p21 * u3
-        u1 = S.bkm[BAND_KHAT, i, 1] + S.delta[b, i, 1] - p12 * u3 - p11 * u2
-        l3 = u3 * d3
-        l2 = u2 * d2
-        l1 = u1 * d1
-        S.fac[b, i, 1] = l1
-        S.fac[b, i, 2] = l2
-        S.fac[b, i, 3] = l3
-        di = 1.0 / (S.bkm[BAND_KHAT, i, 0] + S.delta[b, i, 0] - l3 * u3 - l2 * u2 - l1 * u1)
-        S.dinv[b, i] = di
-        y = (rhs[b, i] - l3 * y3 - l2 * y2) - l1 * y1
+        y = 0.0
+        if i < start or same >= 3:
+            y = (rhs[b, i] - S.fac[b, i, 3] * y3 - S.fac[b, i, 2] * y2) - S.fac[b, i, 1] * y1
+        else:
+            if i == start and i > 0:  # the rows above, as the last factorisation left them
+                d1 = S.dinv[b, i - 1]
+                p11 = S.fac[b, i - 1, 1]
+                p12 = S.fac[b, i - 1, 2]
+                if i > 1:
+                    d2 = S.dinv[b, i - 2]
+                    p21 = S.fac[b, i - 2, 1]
+                if i > 2:
+                    d3 = S.dinv[b, i - 3]
+            u3 = S.bkm[BAND_KHAT, i, 3] + S.delta[b, i, 3]
+            u2 = S.bkm[BAND_KHAT, i, 2] + S.delta[b, i, 2] - p21 * u3
+            u1 = S.bkm[BAND_KHAT, i, 1] + S.delta[b, i, 1] - p12 * u3 - p11 * u2
+            l3 = u3 * d3
+            l2 = u2 * d2
+            l1 = u1 * d1
+            di = 1.0 / (S.bkm[BAND_KHAT, i, 0] + S.delta[b, i, 0] - l3 * u3 - l2 * u2 - l1 * u1)
+            if i > settled_after:
+                if (l1 == S.fac[b, i, 1] and l2 == S.fac[b, i, 2] and l3 == S.fac[b, i, 3]
+                        and di == S.dinv[b, i]):
+                    same += 1
+                else:
+                    same = 0
+            S.fac[b, i, 1] = l1
+            S.fac[b, i, 2] = l2
+            S.fac[b, i, 3] = l3
+            S.dinv[b, i] = di
+            y = (rhs[b, i] - l3 * y3 - l2 * y2) - l1 * y1
+            d3 = d2
+            d2 = d1
+            d1 = di
+            p21 = p11
+            p12 = l2
+            p11 = l1
         rhs[b, i] = y
-        d3 = d2
-        d2 = d1
-        d1 = di
-        p21 = p11
-        p12 = l2
-        p11 = l1
         y3 = y2
         y2 = y1
         y1 = y
@@ -319,6 +359,7 @@ def precondition_before(S: ti.template(), b, src: ti.template(), dst: ti.templat
         for j in range(S.sptr[r], S.sptr[r + 1]):
             s += S.sval[j] * src[b, S.scol[j]]
         S.t[b, nb + r] = s
+        dst[b, nb + r] = 0.0  # the sprung rows' zeros for precondition_after's K̂_sw z_w
     for w in range(S.ipar[IPAR_NAX]):
         dof = S.axi[w, AXI_DOF]
         if dof >= 0:
@@ -348,12 +389,10 @@ def precondition_after(S: ti.template(), b, src: ti.template(), dst: ti.template
     if S.ipar[IPAR_PRECOND] == PRECOND_SGS:
         for r in range(S.ipar[IPAR_NV]):
             s = 0.0
-            if S.vwheel[r] < 0:
+            if S.vwheel[r] < 0:  # K̂_sw z_w: the sprung rows of dst are zeros (precondition_before)
                 s = src[b, nb + r]
                 for j in range(S.vptr[r], S.vptr[r + 1]):
-                    c = S.vcol[j]
-                    if S.vwheel[c - nb] >= 0:
-                        s -= S.vval[j, VV_KHAT] * dst[b, c]
+                    s -= S.vval[j, VV_KHAT] * dst[b, S.vcol[j]]
             S.q[b, nb + r] = s
         for r in range(S.ipar[IPAR_NV]):
             if S.vwheel[r] < 0:
@@ -407,6 +446,22 @@ def small_enough(S: ti.template(), error2, increment2, total2):
 
 
 @ti.func
+def correct(S: ti.template(), b):
+    """The preconditioned Richardson step ``x ← x + z``; returns the stopping test's norms of
+    ``x − u_n`` and ``x``."""
+    increment2 = 0.0
+    total2 = 0.0
+    for i in range(S.ipar[IPAR_NB] + S.ipar[IPAR_NV]):
+        x = S.x[b, i] + S.z[b, i]
+        S.x[b, i] = x
+        dx = x - S.u[b, i]
+        w = S.dweight[i]
+        increment2 += w * dx * dx
+        total2 += w * x * x
+    return increment2, total2
+
+
+@ti.func
 def pcg(S: ti.template(), b, increment2, total2):
     """Factorise, then CG on ``K̂ x = rhs`` from the iterate ``S.x`` with its residual ``S.r``
     already formed (and the beam rows of ``S.z`` set to it); ``increment2``, ``total2``: the
@@ -414,11 +469,17 @@ def pcg(S: ti.template(), b, increment2, total2):
 
     ``z = P⁻¹ r`` is the error of the iterate to within the wheel–wheel coupling the
     preconditioner leaves out: the stopping test is on it (the residual itself can be tiny while
-    the error is not: the beam's stiffness hides smooth error modes). From the second iteration
-    on, the new iterate's error is estimated from the contraction just observed,
-    ``‖z_k‖ ‖z_k‖/‖z_{k−1}‖``, and the check's preconditioner application skipped when that
-    estimate passes (block Gauss–Seidel only, whose contraction is steady). When nothing couples
+    the error is not: the beam's stiffness hides smooth error modes). When nothing couples
     two wheels, P is K̂⁻¹ and one iteration is the direct solution.
+
+    With block Gauss–Seidel over exact blocks the second iteration is a preconditioned
+    Richardson step, ``x ← x + z``, which needs no product with K̂: P − K̂ = L D⁻¹ Lᵀ is positive
+    semidefinite, so P⁻¹K̂'s eigenvalues lie in (0, 1] and the step contracts the error as CG's
+    first step did (by what the preconditioner leaves out, ~1e-4 on the trains). A modal
+    bridge's block (a) holds the wheels on its diagonal only, so there CG goes on. From there on the new
+    iterate's error is estimated from the contraction just observed, ``‖z_k‖ ‖z_k‖/‖z_{k−1}‖``,
+    and the check's preconditioner application skipped when that estimate passes; when it does
+    not, CG starts afresh from the corrected iterate.
     """
     nb = S.ipar[IPAR_NB]
     n = nb + S.ipar[IPAR_NV]
@@ -430,6 +491,7 @@ def pcg(S: ti.template(), b, increment2, total2):
     rz = 0.0
     beta = 0.0
     step = 0.0
+    first = 1  # the next direction is the preconditioned residual itself (CG's start or restart)
     while True:
         zz, rz_new = precondition(S, b, iterations == 0)
         if small_enough(S, zz, increment2, total2):
@@ -437,32 +499,53 @@ def pcg(S: ti.template(), b, increment2, total2):
             break
         if iterations >= S.ipar[IPAR_CG_MAX]:
             break
-        if iterations > 0:
+        richardson = 0
+        if ti.static(not S.modal):  # exact blocks (a modal bridge's wheels are folded in on the diagonal only)
+            if estimate and iterations == 1 and first == 0:
+                richardson = 1
+        if richardson == 1:
+            increment2, total2 = correct(S, b)
+            iterations += 1
+            if small_enough(S, zz * zz / zz_previous, increment2, total2):
+                converged = 1
+                break
+            first = 1  # not there yet: r ← r − K̂ z below (the step z, length 1), then CG afresh
+        if first == 0:
             beta = rz_new / rz
         rz = rz_new
-        pq = direction_and_operator(S, b, beta, iterations == 0)
+        pq = direction_and_operator(S, b, beta, first == 1)
+        first = 0
         if pq <= 0.0:
             break  # loss of positive definiteness: reported as not converged
-        step = rz / pq
-        increment2 = 0.0
-        total2 = 0.0
-        for i in range(n):
-            x = S.x[b, i] + step * S.p[b, i]
-            S.x[b, i] = x
-            dx = x - S.u[b, i]
-            w = S.dweight[i]
-            increment2 += w * dx * dx
-            total2 += w * x * x
-        iterations += 1
-        if exact:
-            converged = 1
-            break
-        if estimate and iterations >= 2 and small_enough(S, zz * zz / zz_previous, increment2, total2):
-            converged = 1
-            break
-        for i in range(n):  # continuing: the residual, and the beam rows of the next P⁻¹ input
-            r = S.r[b, i] - step * S.q[b, i]
-            S.r[b, i] = r
-            S.z[b, i] = r
+        if richardson == 1:  # the residual after the Richardson step, z its step
+            for i in range(n):
+                r = S.r[b, i] - S.q[b, i]
+                S.r[b, i] = r
+                S.z[b, i] = r
+            first = 1
+        else:
+            # the iterate, its norms, and (unless exact) the residual with the beam rows of the
+            # next P⁻¹ input, in one loop: wasted where the stopping test below then passes
+            step = rz / pq
+            increment2 = 0.0
+            total2 = 0.0
+            for i in range(n):
+                x = S.x[b, i] + step * S.p[b, i]
+                S.x[b, i] = x
+                dx = x - S.u[b, i]
+                w = S.dweight[i]
+                increment2 += w * dx * dx
+                total2 += w * x * x
+                if not exact:
+                    r = S.r[b, i] - step * S.q[b, i]
+                    S.r[b, i] = r
+                    S.z[b, i] = r
+            iterations += 1
+            if exact:
+                converged = 1
+                break
+            if estimate and iterations >= 2 and small_enough(S, zz * zz / zz_previous, increment2, total2):
+                converged = 1
+                break
         zz_previous = zz
     return iterations, converged

@@ -253,10 +253,11 @@ def scatter_under(S: ti.template(), b, w, value, dst: ti.template()):
     if e >= 0:
         if ti.static(S.modal):
             for j in range(S.ipar[IPAR_NB]):
-                dst[b, j] += value * S.psi[b, w, j]
+                dst[b, j] = dst[b, j] + value * S.psi[b, w, j]
         else:
             for k in ti.static(range(4)):
-                dst[b, S.edof[e, k]] += value * S.axw[b, w, k]
+                row = S.edof[e, k]
+                dst[b, row] = dst[b, row] + value * S.axw[b, w, k]
 
 
 #: the depth (m) at which a Hertz spring's tangent is taken when it is not compressed
@@ -364,31 +365,35 @@ def add_contact_operator(S: ti.template(), b, src: ti.template(), dst: ti.templa
         if dof >= 0 and S.axs[b, w, AXS_STATUS] == 1:
             kh = spring_stiffness(S, b, w)
             stretch = src[b, dof] - rail_under(S, b, w, src)
-            dst[b, dof] += kh * stretch
+            dst[b, dof] = dst[b, dof] + kh * stretch
             energy += kh * stretch * stretch
             scatter_under(S, b, w, -kh * stretch, dst)
     return energy
 
 
 @ti.func
-def add_contact_residual(S: ti.template(), b, x: ti.template(), dst: ti.template()):
-    """``dst += F b`` over wheels in contact, ``F = −k (e − s)`` (``e = bᵀx − f``) the contact
-    pass's linear spring: it pushes the wheel up and the beam down (paper Eqs. 14–15)."""
+def add_contact_residual(S: ti.template(), b, x: ti.template(), dsts: ti.template()):
+    """``dst += F b`` for each array ``dst`` of the tuple ``dsts`` over wheels in contact,
+    ``F = −k (e − s)`` (``e = bᵀx − f``) the contact pass's linear spring: it pushes the wheel up
+    and the beam down (paper Eqs. 14–15). Each force is computed once for all of ``dsts``."""
     for w in range(S.ipar[IPAR_NAX]):
         dof = S.axi[w, AXI_DOF]
         if dof >= 0 and S.axs[b, w, AXS_STATUS] == 1:
             force = -spring_stiffness(S, b, w) * (x[b, dof] - rail_under(S, b, w, x) - S.axw[b, w, AXW_F_PROFILE]
                                                   - spring_shift(S, b, w))
-            dst[b, dof] += force
-            scatter_under(S, b, w, -force, dst)
+            for dst in ti.static(dsts):
+                dst[b, dof] = dst[b, dof] + force
+                scatter_under(S, b, w, -force, dst)
 
 
 @ti.func
-def add_moving_forces(S: ti.template(), b, dst: ti.template()):
-    """``dst −= P N`` on the beam under every moving force (nothing on the rigid rail)."""
+def add_moving_forces(S: ti.template(), b, dsts: ti.template()):
+    """``dst −= P N`` for each array ``dst`` of the tuple ``dsts`` on the beam under every moving
+    force (nothing on the rigid rail)."""
     for w in range(S.ipar[IPAR_NAX]):
         if S.axi[w, AXI_DOF] < 0:
-            scatter_under(S, b, w, -S.axf[w, AXF_FORCE], dst)
+            for dst in ti.static(dsts):
+                scatter_under(S, b, w, -S.axf[w, AXF_FORCE], dst)
 
 
 @ti.func

@@ -43,7 +43,7 @@ def load_effects(S: ti.template(), b, s, t):
             load = -S.axw[b, w, AXW_FORCE]  # on the bridge, y up: a wheel's −F, a moving force's −P
             shape = whole_shape_row(S, w, e, t)
             for k in ti.static(range(4)):
-                S.eload[b, e, k] += load * shape[k]
+                S.eload[b, e, k] = S.eload[b, e, k] + load * shape[k]
     if ti.static(S.modal):
         static_solution(S, b, t)
     previous_shear = 0.0  # the right-end shear of the element before (the loop is serial)
@@ -130,7 +130,7 @@ def static_solution(S: ti.template(), b, t):
             d = S.edof[e, 0]
             shape = whole_shape_row(S, w, e, t)
             for k in ti.static(range(4)):
-                S.wfe[b, d + k] += -S.axw[b, w, AXW_FORCE] * shape[k] * S.efree[d + k]
+                S.wfe[b, d + k] = S.wfe[b, d + k] + (-S.axw[b, w, AXW_FORCE] * shape[k] * S.efree[d + k])
     y1 = 0.0
     y2 = 0.0
     y3 = 0.0

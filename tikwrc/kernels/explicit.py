@@ -67,7 +67,7 @@ def explicit_residual(S: ti.template(), b):
             c = S.vcol[j]
             total -= S.vval[j, VV_K] * S.x[b, c] + S.vval[j, VV_C] * S.q[b, c]
         S.r[b, nb + r] = total
-    add_moving_forces(S, b, S.r)
+    add_moving_forces(S, b, (S.r,))
 
 
 @ti.func
@@ -98,10 +98,10 @@ def explicit_step(S: ti.template(), b, s, t, first, scheme: ti.template()):
             S.q[b, i] = v + dt * a
     explicit_residual(S, b)
     update_contact_status(S, b, S.x)
-    add_contact_residual(S, b, S.x, S.r)
+    add_contact_residual(S, b, S.x, (S.r,))
     contact_forces(S, b)
     for i in range(nb):  # supports: no acceleration (the mass band's diagonal is 1 there)
-        S.r[b, i] *= S.free[i]
+        S.r[b, i] = S.r[b, i] * S.free[i]
     forward(S, b, S.r)
     backward(S, b, S.r, S.r)
     for r in range(S.ipar[IPAR_NV]):
@@ -116,7 +116,7 @@ def explicit_step(S: ti.template(), b, s, t, first, scheme: ti.template()):
         if ti.static(scheme == ZHAI):
             S.v[b, i] = S.q[b, i]
         else:
-            S.v[b, i] += 0.5 * dt * (S.a[b, i] + a_new)
+            S.v[b, i] = S.v[b, i] + (0.5 * dt * (S.a[b, i] + a_new))
         if ti.static(scheme == ZHAI):
             S.a_previous[b, i] = S.a[b, i]
         S.a[b, i] = a_new

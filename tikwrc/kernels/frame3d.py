@@ -57,6 +57,7 @@ from tikwrc.kernels.frame_layout import (
     MAT_C,
     MAT_K,
     MAT_M,
+    SHAPES,
     SLOTS,
     SW_DIR,
     SW_LAM,
@@ -75,12 +76,13 @@ Arrays = namedtuple("Arrays", ARRAY_NAMES)  # type: ignore[misc]
 
 
 def namespace(packs) -> Arrays:
-    """The kernel functions' ``S``: every array by name (called at compile time)."""
-    return Arrays(**pack_members(packs, ARGUMENTS))
+    """The kernel functions' ``S``: every array by name (called at compile time, inside the
+    kernel's loop: :func:`tikwrc.kernels.packs.pack_members`)."""
+    return Arrays(**pack_members(packs, ARGUMENTS, SHAPES))
 
 
 def pack_arguments(arrays: dict) -> dict:
-    """The kernel's argument packs (role -> pack) from its arrays by name."""
+    """The kernel's argument packs (role -> pack) from its flat arrays by name."""
     return fill_packs(PACKS, ARGUMENTS, arrays)
 
 
@@ -206,7 +208,8 @@ def add_springs(S: ti.template(), dst: ti.template(), src: ti.template(), factor
     for c in range(2 * S.fi[FI_WHEELS]):
         if S.trial[c // 2] != 0:
             for k in range(SLOTS):
-                S.dw[dst, S.c_dof[c, k]] += factor * S.c_w[c, k] * S.sw[src, c]
+                row = S.c_dof[c, k]
+                S.dw[dst, row] = S.dw[dst, row] + factor * S.c_w[c, k] * S.sw[src, c]
 
 
 @ti.func
@@ -339,11 +342,11 @@ def springs_pass(S: ti.template(), s):
             step = rz / curvature
             residual = 0.0
             for c in range(n_c):
-                S.sw[SW_LAM, c] += step * S.sw[SW_DIR, c]
-                S.sw[SW_RES, c] -= step * S.sw[SW_PROD, c]
+                S.sw[SW_LAM, c] = S.sw[SW_LAM, c] + step * S.sw[SW_DIR, c]
+                S.sw[SW_RES, c] = S.sw[SW_RES, c] - step * S.sw[SW_PROD, c]
                 residual += S.sw[SW_RES, c] ** 2
             for i in range(n):
-                S.dw[DW_TRIAL_U, i] -= step * S.dw[DW_SOLVED, i]
+                S.dw[DW_TRIAL_U, i] = S.dw[DW_TRIAL_U, i] - step * S.dw[DW_SOLVED, i]
             if residual <= stop:
                 converged = 1
             else:
@@ -355,7 +358,7 @@ def springs_pass(S: ti.template(), s):
                 rz = rz_new
                 for c in range(n_c):
                     S.sw[SW_DIR, c] = S.sw[SW_Z, c] + beta * S.sw[SW_DIR, c]
-        S.cnt[s, CNT_ITERATIONS] += iteration
+        S.cnt[s, CNT_ITERATIONS] = S.cnt[s, CNT_ITERATIONS] + iteration
         if converged == 0:
             failure = FAIL_PCG
     return failure
@@ -433,7 +436,8 @@ def internal_forces(S: ti.template()):
         if S.status[c // 2] != 0:
             force = S.c_k[c] * extension(S, c, DW_TRIAL_U)
             for k in range(SLOTS):
-                S.fint[S.c_dof[c, k]] += S.c_w[c, k] * force
+                row = S.c_dof[c, k]
+                S.fint[row] = S.fint[row] + S.c_w[c, k] * force
 
 
 @ti.func
@@ -462,7 +466,7 @@ def frame_step(S: ti.template(), s, step_index, hht: ti.template()):
         S.status[w] = S.trial[w]
     for i in range(n):
         new_a = a0 * (S.dw[DW_TRIAL_U, i] - S.u[i]) - a2 * S.v[i] - a3 * S.a[i]
-        S.v[i] += dt * ((1.0 - gamma) * S.a[i] + gamma * new_a)
+        S.v[i] = S.v[i] + (dt * ((1.0 - gamma) * S.a[i] + gamma * new_a))
         S.u[i] = S.dw[DW_TRIAL_U, i]
         S.a[i] = new_a
         S.h_u[s, i] = S.u[i]
@@ -483,9 +487,10 @@ def frame_step(S: ti.template(), s, step_index, hht: ti.template()):
 def frame_advance(model: FrameModelPack, state: FrameStatePack, work: FrameWorkPack, history: FrameHistoryPack,
                   step0: ti.i32, n_steps: ti.i32, hht: ti.template()):
     """``n_steps`` steps, the first ending at ``(step0 + 1) dt``; ``hht`` compiles HHT-α's
-    carried internal forces in (Newmark pays nothing for them)."""
-    S = ti.static(namespace((model, state, work, history)))
+    carried internal forces in (Newmark pays nothing for them). Each array flat, its shape in
+    ``fi`` (:mod:`tikwrc.kernels.packs`)."""
     for _ in range(1):
+        S = ti.static(namespace((model, state, work, history)))
         for s in range(n_steps):
             frame_step(S, s, step0 + s, hht)
 

@@ -67,3 +67,6 @@ ARGUMENTS: dict[str, dict[str, tuple[str, int]]] = {
 }
 #: every array's name, role by role
 ARRAY_NAMES = tuple(name for members in ARGUMENTS.values() for name in members)
+#: the arrays' shapes (tikwrc.kernels.packs: the kernel takes every array flat) follow the
+#: integer parameters in ``fi``
+SHAPES = ("fi", N_FI)

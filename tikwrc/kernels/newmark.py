@@ -264,9 +264,7 @@ def predictor_residual(S: ti.template(), b, hht: ti.template()):
             total += hht_carry(S, b, nb + r, mass_times_a)
         S.h[b, nb + r] = total
         S.r[b, nb + r] = total
-    add_moving_forces(S, b, S.h)
-    add_moving_forces(S, b, S.r)
-    add_moving_forces(S, b, S.z)
+    add_moving_forces(S, b, (S.h, S.r, S.z))
     return increment2, total2
 
 
@@ -279,8 +277,7 @@ def contact_residual(S: ti.template(), b, first_pass, increment2, total2):
     nb = S.ipar[IPAR_NB]
     n = nb + S.ipar[IPAR_NV]
     if first_pass:  # r = z = h already (written by predictor_residual)
-        add_contact_residual(S, b, S.x, S.r)
-        add_contact_residual(S, b, S.x, S.z)
+        add_contact_residual(S, b, S.x, (S.r, S.z))
     else:
         dt = S.par[PAR_DT]
         increment2 = 0.0
@@ -295,7 +292,7 @@ def contact_residual(S: ti.template(), b, first_pass, increment2, total2):
         structural_product(S, b, S.t, S.q)
         for i in range(n):
             S.r[b, i] = S.h[b, i] - S.q[b, i]
-        add_contact_residual(S, b, S.x, S.r)
+        add_contact_residual(S, b, S.x, (S.r,))
         for i in range(nb):
             S.z[b, i] = S.r[b, i]
     return increment2, total2
@@ -402,7 +399,7 @@ def newmark_step(S: ti.template(), b, s, t, hht: ti.template()):
     a0, a2, a3, a6, a7 = S.par[PAR_A0], S.par[PAR_A2], S.par[PAR_A3], S.par[PAR_A6], S.par[PAR_A7]
     for i in range(n):
         a_new = a0 * (S.x[b, i] - S.u[b, i]) - a2 * S.v[b, i] - a3 * S.a[b, i]
-        S.v[b, i] += a6 * S.a[b, i] + a7 * a_new
+        S.v[b, i] = S.v[b, i] + (a6 * S.a[b, i] + a7 * a_new)
         S.a[b, i] = a_new
         S.u[b, i] = S.x[b, i]
     record(S, b, s, t, cg_iterations, passes, unsettled, unconverged)

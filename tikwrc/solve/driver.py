@@ -38,41 +38,53 @@ HOST_ARCHES = ("x64", "arm64")
 
 class KernelArrays:
     """The kernel's arrays by name (:data:`tikwrc.kernels.layout.ARGUMENTS`) where the kernels
-    can reach them. On a CPU backend these are the numpy arrays themselves, which the kernels
+    can reach them, each flat (1-D), their shapes appended to the integer parameters
+    (``shapes``: which array, its length; :mod:`tikwrc.kernels.packs`).
+    On a CPU backend these are flat views of the numpy arrays themselves, which the kernels
     read and write in place (no second copy of the state, no copy kernels for Taichi to
     compile at start-up); on a GPU, Taichi ndarrays uploaded once. ``arguments``: the kernel's
-    arrays by role (the 2D kernel's by default). :meth:`read` gives one back
-    as numpy (a view on the CPU: read it before the next launch)."""
+    arrays by role (the 2D kernel's by default). :meth:`read` gives one back as numpy in its
+    shape (a view on the CPU: read it before the next launch)."""
 
     def __init__(self, host: dict[str, np.ndarray], arch: str,
-                 arguments: dict[str, dict[str, tuple[str, int]]] = L.ARGUMENTS):
+                 arguments: dict[str, dict[str, tuple[str, int]]] = L.ARGUMENTS,
+                 shapes: tuple[str, int] = L.SHAPES):
+        from tikwrc.kernels.packs import with_dims
+
         self.on_host = arch in HOST_ARCHES
         self.arrays: dict[str, Any] = {}
-        self.dtypes: dict[str, np.dtype] = {}
+        self.host: dict[str, np.ndarray] = {}
         for members in arguments.values():
             for name, (dtype, _) in members.items():
-                array = np.ascontiguousarray(host[name], dtype=np.int32 if dtype == L.I32 else np.float64)
-                self.dtypes[name] = array.dtype
-                if self.on_host:
-                    self.arrays[name] = array
-                else:
-                    import taichi as ti
+                self.host[name] = np.ascontiguousarray(host[name], dtype=np.int32 if dtype == L.I32 else np.float64)
+        self.host[shapes[0]] = with_dims(arguments, self.host, shapes)
+        for name, array in self.host.items():
+            self.arrays[name] = self._device(array.reshape(-1))
 
-                    from tikwrc.kernels.packs import DTYPES
+    def _device(self, array: np.ndarray) -> Any:
+        if self.on_host:
+            return array
+        import taichi as ti
 
-                    self.arrays[name] = ti.ndarray(DTYPES[dtype], array.shape)
-                    self.arrays[name].from_numpy(array)
+        from tikwrc.kernels.packs import DTYPES
+
+        device = ti.ndarray(DTYPES[L.I32 if array.dtype == np.int32 else L.F64], array.shape)
+        device.from_numpy(array)
+        return device
 
     def read(self, name: str) -> np.ndarray:
-        """Array ``name`` as numpy."""
-        return self.arrays[name] if self.on_host else self.arrays[name].to_numpy()
+        """Array ``name`` as numpy, in its shape."""
+        if self.on_host:
+            return self.host[name]
+        return self.arrays[name].to_numpy().reshape(self.host[name].shape)
 
     def write(self, name: str, values: np.ndarray) -> None:
         """Fill array ``name`` with ``values`` (its shape and dtype)."""
         if self.on_host:
-            self.arrays[name][...] = values
+            self.host[name][...] = values
         else:
-            self.arrays[name].from_numpy(np.ascontiguousarray(values, dtype=self.dtypes[name]))
+            flat = np.ascontiguousarray(values, dtype=self.host[name].dtype).reshape(-1)
+            self.arrays[name].from_numpy(flat)
 
 
 def _unpack_chunk(hist: np.ndarray, counts: tuple[int, int, int, int, int]) -> dict[str, np.ndarray]:

@@ -372,7 +372,7 @@ def simulate_frame_kernels(system: FrameCrossing, dt: float, steps: int, interru
     chunk = int(np.clip(CHUNK_VALUES // max(system.n_dof, 1), 1, 256))
     chunk = max(1, min(chunk, steps))
     host, order, setup = pack(system, dt, alpha, max_passes, settings, chunk)
-    device = KernelArrays(host, arch, FL.ARGUMENTS)
+    device = KernelArrays(host, arch, FL.ARGUMENTS, FL.SHAPES)
     packs = pack_arguments(device.arrays)
     n_w = system.n_wheels
     back = np.argsort(order)
