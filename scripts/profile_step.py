@@ -40,8 +40,7 @@ ModelPack, VehiclesPack, AxlesPack, RailPack, StatePack, WorkPack, HistoryPack =
 
 #: the passes timed, by name, in the order of a step
 PASSES = ("locate", "predictor", "contact residual", "factor+forward+backward", "forward+backward",
-          "direction+operator", "iterate+residual update", "contact status", "final update", "record",
-          "Richardson step")
+          "direction+operator", "iterate+residual update", "contact status", "final update", "record")
 #: parts of those passes, timed alone
 COMPONENTS = ("band product (bridge rows)", "vehicle product", "contact operator", "precondition: vehicles first",
               "factor + forward (all rows)", "forward sweep", "backward sweep", "precondition: vehicles after")
@@ -96,23 +95,21 @@ def one_pass(S: ti.template(), b, which: ti.template(), t):
         final_update(S, b)
     elif ti.static(which == 9):
         newmark.record(S, b, 0, t, 2, 1, 0, 0)
-    elif ti.static(which == 10):
-        cg.correct(S, b)
-    elif ti.static(which == 11):  # the components of the passes above
+    elif ti.static(which == 10):  # the components of the passes above
         cg.narrow_direction_and_operator(S, b, 0.5, False)
-    elif ti.static(which == 12):
+    elif ti.static(which == 11):
         cg.vehicle_product(S, b, S.p, S.q)
-    elif ti.static(which == 13):
+    elif ti.static(which == 12):
         contact.add_contact_operator(S, b, S.p, S.q)
-    elif ti.static(which == 14):
+    elif ti.static(which == 13):
         cg.precondition_before(S, b, S.r, S.z)
-    elif ti.static(which == 15):
+    elif ti.static(which == 14):
         cg.narrow_factor_and_forward(S, b, S.z, 0, S.ipar[IPAR_NB] - 1)  # every row
-    elif ti.static(which == 16):
+    elif ti.static(which == 15):
         cg.forward(S, b, S.z)
-    elif ti.static(which == 17):
+    elif ti.static(which == 16):
         cg.backward(S, b, S.r, S.z)
-    elif ti.static(which == 18):
+    elif ti.static(which == 17):
         cg.precondition_after(S, b, S.r, S.z)
 
 
@@ -167,12 +164,9 @@ def main() -> None:
 
     before = median_seconds(whole, 200, args.rounds)
     print(f"whole step before the passes: {1e6 * before:.1f} us")
-    # a pass's second iteration is a Richardson step (tikwrc.kernels.cg.pcg), its others CG's
-    richardson = min(passes, max(0.0, iterations - passes))
     per_step = {"locate": 1, "predictor": 1, "contact residual": passes, "factor+forward+backward": passes,
-                "forward+backward": iterations - passes, "direction+operator": iterations - richardson,
-                "iterate+residual update": iterations - richardson, "contact status": passes, "final update": 1,
-                "record": 1, "Richardson step": richardson}
+                "forward+backward": iterations - passes, "direction+operator": iterations,
+                "iterate+residual update": iterations, "contact status": passes, "final update": 1, "record": 1}
     total = 0.0
     print(f"{'pass':<26}{'us per call':>12}{'per step':>10}{'us per step':>13}")
     for which, name in enumerate(PASSES):

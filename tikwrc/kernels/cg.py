@@ -446,22 +446,6 @@ def small_enough(S: ti.template(), error2, increment2, total2):
 
 
 @ti.func
-def correct(S: ti.template(), b):
-    """The preconditioned Richardson step ``x ← x + z``; returns the stopping test's norms of
-    ``x − u_n`` and ``x``."""
-    increment2 = 0.0
-    total2 = 0.0
-    for i in range(S.ipar[IPAR_NB] + S.ipar[IPAR_NV]):
-        x = S.x[b, i] + S.z[b, i]
-        S.x[b, i] = x
-        dx = x - S.u[b, i]
-        w = S.dweight[i]
-        increment2 += w * dx * dx
-        total2 += w * x * x
-    return increment2, total2
-
-
-@ti.func
 def pcg(S: ti.template(), b, increment2, total2):
     """Factorise, then CG on ``K̂ x = rhs`` from the iterate ``S.x`` with its residual ``S.r``
     already formed (and the beam rows of ``S.z`` set to it); ``increment2``, ``total2``: the
@@ -469,17 +453,11 @@ def pcg(S: ti.template(), b, increment2, total2):
 
     ``z = P⁻¹ r`` is the error of the iterate to within the wheel–wheel coupling the
     preconditioner leaves out: the stopping test is on it (the residual itself can be tiny while
-    the error is not: the beam's stiffness hides smooth error modes). When nothing couples
+    the error is not: the beam's stiffness hides smooth error modes). From the second iteration
+    on, the new iterate's error is estimated from the contraction just observed,
+    ``‖z_k‖ ‖z_k‖/‖z_{k−1}‖``, and the check's preconditioner application skipped when that
+    estimate passes (block Gauss–Seidel only, whose contraction is steady). When nothing couples
     two wheels, P is K̂⁻¹ and one iteration is the direct solution.
-
-    With block Gauss–Seidel over exact blocks the second iteration is a preconditioned
-    Richardson step, ``x ← x + z``, which needs no product with K̂: P − K̂ = L D⁻¹ Lᵀ is positive
-    semidefinite, so P⁻¹K̂'s eigenvalues lie in (0, 1] and the step contracts the error as CG's
-    first step did (by what the preconditioner leaves out, ~1e-4 on the trains). A modal
-    bridge's block (a) holds the wheels on its diagonal only, so there CG goes on. From there on the new
-    iterate's error is estimated from the contraction just observed, ``‖z_k‖ ‖z_k‖/‖z_{k−1}‖``,
-    and the check's preconditioner application skipped when that estimate passes; when it does
-    not, CG starts afresh from the corrected iterate.
     """
     nb = S.ipar[IPAR_NB]
     n = nb + S.ipar[IPAR_NV]
@@ -491,7 +469,6 @@ def pcg(S: ti.template(), b, increment2, total2):
     rz = 0.0
     beta = 0.0
     step = 0.0
-    first = 1  # the next direction is the preconditioned residual itself (CG's start or restart)
     while True:
         zz, rz_new = precondition(S, b, iterations == 0)
         if small_enough(S, zz, increment2, total2):
@@ -499,53 +476,34 @@ def pcg(S: ti.template(), b, increment2, total2):
             break
         if iterations >= S.ipar[IPAR_CG_MAX]:
             break
-        richardson = 0
-        if ti.static(not S.modal):  # exact blocks (a modal bridge's wheels are folded in on the diagonal only)
-            if estimate and iterations == 1 and first == 0:
-                richardson = 1
-        if richardson == 1:
-            increment2, total2 = correct(S, b)
-            iterations += 1
-            if small_enough(S, zz * zz / zz_previous, increment2, total2):
-                converged = 1
-                break
-            first = 1  # not there yet: r ← r − K̂ z below (the step z, length 1), then CG afresh
-        if first == 0:
+        if iterations > 0:
             beta = rz_new / rz
         rz = rz_new
-        pq = direction_and_operator(S, b, beta, first == 1)
-        first = 0
+        pq = direction_and_operator(S, b, beta, iterations == 0)
         if pq <= 0.0:
             break  # loss of positive definiteness: reported as not converged
-        if richardson == 1:  # the residual after the Richardson step, z its step
-            for i in range(n):
-                r = S.r[b, i] - S.q[b, i]
+        step = rz / pq
+        increment2 = 0.0
+        total2 = 0.0
+        # the iterate, its norms, and (unless exact) the residual with the beam rows of the next
+        # P⁻¹ input, in one loop: wasted where the stopping test below then passes
+        for i in range(n):
+            x = S.x[b, i] + step * S.p[b, i]
+            S.x[b, i] = x
+            dx = x - S.u[b, i]
+            w = S.dweight[i]
+            increment2 += w * dx * dx
+            total2 += w * x * x
+            if not exact:
+                r = S.r[b, i] - step * S.q[b, i]
                 S.r[b, i] = r
                 S.z[b, i] = r
-            first = 1
-        else:
-            # the iterate, its norms, and (unless exact) the residual with the beam rows of the
-            # next P⁻¹ input, in one loop: wasted where the stopping test below then passes
-            step = rz / pq
-            increment2 = 0.0
-            total2 = 0.0
-            for i in range(n):
-                x = S.x[b, i] + step * S.p[b, i]
-                S.x[b, i] = x
-                dx = x - S.u[b, i]
-                w = S.dweight[i]
-                increment2 += w * dx * dx
-                total2 += w * x * x
-                if not exact:
-                    r = S.r[b, i] - step * S.q[b, i]
-                    S.r[b, i] = r
-                    S.z[b, i] = r
-            iterations += 1
-            if exact:
-                converged = 1
-                break
-            if estimate and iterations >= 2 and small_enough(S, zz * zz / zz_previous, increment2, total2):
-                converged = 1
-                break
+        iterations += 1
+        if exact:
+            converged = 1
+            break
+        if estimate and iterations >= 2 and small_enough(S, zz * zz / zz_previous, increment2, total2):
+            converged = 1
+            break
         zz_previous = zz
     return iterations, converged
