@@ -31,7 +31,7 @@ from tikwrc.config.scenario import scenario_from_dict  # noqa: E402
 from tikwrc.kernels import cg, contact, newmark  # noqa: E402
 from tikwrc.kernels import layout as L  # noqa: E402
 from tikwrc.kernels.advance import NEWMARK, PACKS, advance, namespace, pack_arguments  # noqa: E402
-from tikwrc.kernels.layout import IPAR_NB, IPAR_NV  # noqa: E402
+from tikwrc.kernels.layout import IPAR_NB  # noqa: E402
 from tikwrc.models.statics import initial_state  # noqa: E402
 from tikwrc.solve.driver import KernelArrays  # noqa: E402
 from tikwrc.solve.packing import build_arrays  # noqa: E402
@@ -44,30 +44,6 @@ PASSES = ("locate", "predictor", "contact residual", "factor+forward+backward", 
 #: parts of those passes, timed alone
 COMPONENTS = ("band product (bridge rows)", "vehicle product", "contact operator", "precondition: vehicles first",
               "factor + forward (all rows)", "forward sweep", "backward sweep", "precondition: vehicles after")
-
-
-@ti.func
-def iterate_update(S: ti.template(), b):
-    """As tikwrc.kernels.cg.pcg's CG step: the iterate, its norms and the residual in one loop."""
-    step = 1e-30
-    total = 0.0
-    for i in range(S.ipar[IPAR_NB] + S.ipar[IPAR_NV]):
-        x = S.x[b, i] + step * S.p[b, i]
-        S.x[b, i] = x
-        dx = x - S.u[b, i]
-        total += S.dweight[i] * (dx * dx + x * x)
-        r = S.r[b, i] - step * S.q[b, i]
-        S.r[b, i] = r
-        S.z[b, i] = r
-    return total
-
-
-@ti.func
-def final_update(S: ti.template(), b):
-    for i in range(S.ipar[IPAR_NB] + S.ipar[IPAR_NV]):
-        a_new = 1e-30 * (S.x[b, i] - S.u[b, i]) - 1e-30 * S.v[b, i] - S.a[b, i]
-        S.v[b, i] = S.v[b, i] + 0.0 * a_new
-        S.a[b, i] = -a_new
 
 
 @ti.func
@@ -86,13 +62,13 @@ def one_pass(S: ti.template(), b, which: ti.template(), t):
         cg.precondition(S, b, False)
     elif ti.static(which == 5):
         cg.direction_and_operator(S, b, 0.5, False)
-    elif ti.static(which == 6):
-        iterate_update(S, b)
+    elif ti.static(which == 6):  # a step too short to move the state
+        cg.take_step(S, b, 1e-30, False)
     elif ti.static(which == 7):
         contact.update_contact_status(S, b, S.x)
     elif ti.static(which == 8):
         contact.contact_forces(S, b)
-        final_update(S, b)
+        newmark.update_state(S, b)
     elif ti.static(which == 9):
         newmark.record(S, b, 0, t, 2, 1, 0, 0)
     elif ti.static(which == 10):  # the components of the passes above
@@ -163,6 +139,8 @@ def main() -> None:
         clock[0] += n
 
     before = median_seconds(whole, 200, args.rounds)
+    # the passes run on this state; Newmark's update, repeated, moves it: put it back afterwards
+    state = {name: device.read(name).copy() for name in ("u", "v", "a")}
     print(f"whole step before the passes: {1e6 * before:.1f} us")
     per_step = {"locate": 1, "predictor": 1, "contact residual": passes, "factor+forward+backward": passes,
                 "forward+backward": iterations - passes, "direction+operator": iterations,
@@ -175,6 +153,8 @@ def main() -> None:
         share = per_step[name] * seconds
         total += share
         print(f"{name:<26}{1e6 * seconds:>12.1f}{per_step[name]:>10.2f}{1e6 * share:>13.1f}")
+    for name, values in state.items():
+        device.write(name, values)
     step = median_seconds(whole, 200, args.rounds)
     print(f"{'sum of the passes':<48}{1e6 * total:>13.1f}")
     print(f"{'the whole step (advance)':<48}{1e6 * step:>13.1f}")

@@ -156,24 +156,31 @@ def forward_row(S: ti.template(), b, i, vec: ti.template()):
 
 
 @ti.func
-def wide_factor_and_forward(S: ti.template(), b, rhs: ti.template(), delta: ti.template(), lo, hi):
-    """LDLᵀ of the band ``K̂ + delta`` (the wheels' terms in ``delta``) and, in the same pass,
-    the forward sweep ``L y = rhs`` in place — refactorising only the rows that change.
-
-    The band is constant but for ``delta``'s rows, this pass's (``lo … hi``, the first and last
-    that :func:`wide_add_pair` touched; ``nb, −1`` for none) and the last pass's (kept in ``bst``). Rows before both are the last factorisation's, every row they depend on
-    being so too: the forward sweep alone runs there. From there on each row is refactorised and
-    compared with what it was; past both passes' delta rows, once w rows in a row come out the
-    same to the bit, so does every row after (each depends on the w before it and on its own
-    unchanged row of the band), and the rest is the forward sweep again. The factor is exactly
-    the full factorisation's; a track far longer than the train is refactorised under the train
-    and for the few tens of metres ahead in which the wheels' change dies out."""
-    nb = S.ipar[IPAR_NB]
-    w = ti.static(S.wide)
+def refactorised_rows(S: ti.template(), b, lo, hi):
+    """The rows a factorisation of the band ``K̂ + delta`` must redo, from ``lo … hi``, the first
+    and last rows of this pass's ``delta`` (``nb, −1`` for none), and the last pass's (kept in
+    ``bst``, which then holds this pass's): returns ``start``, before which every row is the last
+    factorisation's (every row it depends on being so too), and ``settled_after``, past which a
+    band's width of rows that come out the same to the bit means every row after does (each
+    depends on the rows before it and on its own unchanged row of the band)."""
     start = ti.min(lo, ti.cast(S.bst[b, BST_FACTOR_FROM], ti.i32))
     settled_after = ti.max(hi, ti.cast(S.bst[b, BST_FACTOR_TO], ti.i32))
     S.bst[b, BST_FACTOR_FROM] = lo
     S.bst[b, BST_FACTOR_TO] = hi
+    return start, settled_after
+
+
+@ti.func
+def wide_factor_and_forward(S: ti.template(), b, rhs: ti.template(), delta: ti.template(), start, settled_after):
+    """LDLᵀ of the band ``K̂ + delta`` (the wheels' terms in ``delta``) and, in the same pass,
+    the forward sweep ``L y = rhs`` in place — refactorising only the rows that change
+    (:func:`refactorised_rows`): before ``start`` the forward sweep alone runs; from there on each
+    row is refactorised, and past ``settled_after`` compared with what it was, until w rows in a
+    row come out the same to the bit, after which the rest is the forward sweep again. The factor
+    is exactly the full factorisation's; a track far longer than the train is refactorised under
+    the train and for the few tens of metres ahead in which the wheels' change dies out."""
+    nb = S.ipar[IPAR_NB]
+    w = ti.static(S.wide)
     same = 0
     for i in range(nb):
         if i < start or same >= w:

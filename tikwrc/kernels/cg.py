@@ -22,6 +22,7 @@ stopping test's norms ride along in the loops that produce their operands.
 import taichi as ti
 
 from tikwrc.kernels.band import (
+    refactorised_rows,
     wide_add_pair,
     wide_backward,
     wide_clear_rows,
@@ -36,8 +37,6 @@ from tikwrc.kernels.layout import (
     AXS_STATUS,
     AXW_PIVOT,
     BAND_KHAT,
-    BST_FACTOR_FROM,
-    BST_FACTOR_TO,
     IPAR_CG_MAX,
     IPAR_EXACT_PRECOND,
     IPAR_NAX,
@@ -215,10 +214,11 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
                     for q in ti.static(range(p + 1)):
                         term = weight * S.axw[b, w, p] * S.axw[b, w, q]
                         S.delta[b, d + p, p - q] = S.delta[b, d + p, p - q] + term
+    start, settled_after = refactorised_rows(S, b, lo, hi)
     if ti.static(S.wide):
-        wide_factor_and_forward(S, b, rhs, S.delta, lo, hi)
+        wide_factor_and_forward(S, b, rhs, S.delta, start, settled_after)
     else:
-        narrow_factor_and_forward(S, b, rhs, lo, hi)
+        narrow_factor_and_forward(S, b, rhs, start, settled_after)
     if ti.static(S.modal):
         for j in range(nb):
             S.delta[b, j, 0] = 0.0
@@ -236,23 +236,17 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
 
 
 @ti.func
-def narrow_factor_and_forward(S: ti.template(), b, rhs: ti.template(), lo, hi):
+def narrow_factor_and_forward(S: ti.template(), b, rhs: ti.template(), start, settled_after):
     """:func:`factor_and_forward`'s LDLᵀ and forward sweep on the beam's band (half-bandwidth
-    3), the last three rows in registers, refactorising only the rows that change.
-
-    As :func:`tikwrc.kernels.band.wide_factor_and_forward` does for a wide band: the rows before
-    this pass's and the last pass's first wheel row (``lo``, and ``bst``'s) are the last
-    factorisation's, and the forward sweep alone runs there; from there on every row is
-    refactorised, and past both passes' last wheel rows, once three rows in a row come out the
-    same to the bit, so does every row after, and the forward sweep alone runs again. The factor
-    is exactly the full factorisation's: a bridge longer than the train is refactorised under
-    the train and for the few tens of metres ahead in which the wheels' change dies out.
+    3), the last three rows in registers, refactorising only the rows that change, as
+    :func:`tikwrc.kernels.band.wide_factor_and_forward` does for a wide band
+    (:func:`tikwrc.kernels.band.refactorised_rows`): before ``start`` the forward sweep alone
+    runs; from there on every row is refactorised, and past ``settled_after``, once three rows in
+    a row come out the same to the bit, the forward sweep alone runs again. The factor is exactly
+    the full factorisation's: a bridge longer than the train is refactorised under the train and
+    for the few tens of metres ahead in which the wheels' change dies out.
     """
     nb = S.ipar[IPAR_NB]
-    start = ti.min(lo, ti.cast(S.bst[b, BST_FACTOR_FROM], ti.i32))
-    settled_after = ti.max(hi, ti.cast(S.bst[b, BST_FACTOR_TO], ti.i32))
-    S.bst[b, BST_FACTOR_FROM] = lo
-    S.bst[b, BST_FACTOR_TO] = hi
     same = 0
     # rows i-1, i-2, i-3: 1/D, L(i-1, i-2), L(i-1, i-3), L(i-2, i-3), y; the first rows see
     # zeros above them (the band holds no coupling to rows before the first)
@@ -446,6 +440,27 @@ def small_enough(S: ti.template(), error2, increment2, total2):
 
 
 @ti.func
+def take_step(S: ti.template(), b, step, exact):
+    """CG's step ``x ← x + step p`` and, unless ``exact``, ``r ← r − step q`` with the beam rows
+    of the next P⁻¹ input, in one loop (the residual's update wasted where the stopping test
+    then passes); returns the stopping test's norms of ``x − u_n`` and ``x``."""
+    increment2 = 0.0
+    total2 = 0.0
+    for i in range(S.ipar[IPAR_NB] + S.ipar[IPAR_NV]):
+        x = S.x[b, i] + step * S.p[b, i]
+        S.x[b, i] = x
+        dx = x - S.u[b, i]
+        w = S.dweight[i]
+        increment2 += w * dx * dx
+        total2 += w * x * x
+        if not exact:
+            r = S.r[b, i] - step * S.q[b, i]
+            S.r[b, i] = r
+            S.z[b, i] = r
+    return increment2, total2
+
+
+@ti.func
 def pcg(S: ti.template(), b, increment2, total2):
     """Factorise, then CG on ``K̂ x = rhs`` from the iterate ``S.x`` with its residual ``S.r``
     already formed (and the beam rows of ``S.z`` set to it); ``increment2``, ``total2``: the
@@ -459,8 +474,6 @@ def pcg(S: ti.template(), b, increment2, total2):
     estimate passes (block Gauss–Seidel only, whose contraction is steady). When nothing couples
     two wheels, P is K̂⁻¹ and one iteration is the direct solution.
     """
-    nb = S.ipar[IPAR_NB]
-    n = nb + S.ipar[IPAR_NV]
     exact = S.ipar[IPAR_EXACT_PRECOND] == 1
     estimate = S.ipar[IPAR_PRECOND] == PRECOND_SGS
     iterations = 0
@@ -483,21 +496,7 @@ def pcg(S: ti.template(), b, increment2, total2):
         if pq <= 0.0:
             break  # loss of positive definiteness: reported as not converged
         step = rz / pq
-        increment2 = 0.0
-        total2 = 0.0
-        # the iterate, its norms, and (unless exact) the residual with the beam rows of the next
-        # P⁻¹ input, in one loop: wasted where the stopping test below then passes
-        for i in range(n):
-            x = S.x[b, i] + step * S.p[b, i]
-            S.x[b, i] = x
-            dx = x - S.u[b, i]
-            w = S.dweight[i]
-            increment2 += w * dx * dx
-            total2 += w * x * x
-            if not exact:
-                r = S.r[b, i] - step * S.q[b, i]
-                S.r[b, i] = r
-                S.z[b, i] = r
+        increment2, total2 = take_step(S, b, step, exact)
         iterations += 1
         if exact:
             converged = 1

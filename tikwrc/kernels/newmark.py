@@ -373,7 +373,6 @@ def record(S: ti.template(), b, s, t, cg_iterations, passes, unsettled, unconver
 @ti.func
 def newmark_step(S: ti.template(), b, s, t, hht: ti.template()):
     """Advance sample ``b`` from ``t − dt`` to ``t``; record it as chunk row ``s``."""
-    n = S.ipar[IPAR_NB] + S.ipar[IPAR_NV]
     locate_axles(S, b, t)
     prepare_contacts(S, b)
     increment2, total2 = predictor_residual(S, b, hht)
@@ -396,13 +395,20 @@ def newmark_step(S: ti.template(), b, s, t, hht: ti.template()):
             break
     contact_forces(S, b)
     advance_dampers(S, b)
+    update_state(S, b)
+    record(S, b, s, t, cg_iterations, passes, unsettled, unconverged)
+
+
+@ti.func
+def update_state(S: ti.template(), b):
+    """Newmark's update to the solved step: ``a_{n+1} = a0 (x − u_n) − a2 v_n − a3 a_n``,
+    ``v_{n+1} = v_n + a6 a_n + a7 a_{n+1}``, ``u_{n+1} = x``."""
     a0, a2, a3, a6, a7 = S.par[PAR_A0], S.par[PAR_A2], S.par[PAR_A3], S.par[PAR_A6], S.par[PAR_A7]
-    for i in range(n):
+    for i in range(S.ipar[IPAR_NB] + S.ipar[IPAR_NV]):
         a_new = a0 * (S.x[b, i] - S.u[b, i]) - a2 * S.v[b, i] - a3 * S.a[b, i]
         S.v[b, i] = S.v[b, i] + (a6 * S.a[b, i] + a7 * a_new)
         S.a[b, i] = a_new
         S.u[b, i] = S.x[b, i]
-    record(S, b, s, t, cg_iterations, passes, unsettled, unconverged)
 
 
 __all__ = ["newmark_step"]

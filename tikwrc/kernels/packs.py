@@ -39,11 +39,16 @@ def pack_types(arguments: Arguments) -> dict:
             for role, members in arguments.items()}
 
 
+def _ranks(arguments: Arguments) -> list[tuple[str, int]]:
+    """Every array's name and rank in the layout's order: the rows of the ``dims`` table."""
+    return [(name, rank) for members in arguments.values() for name, (_, rank) in members.items()]
+
+
 def array_dims(arguments: Arguments, shapes: dict[str, tuple[int, ...]]) -> np.ndarray:
     """The ``dims`` table of arrays of ``shapes`` (name → shape, each of its layout's rank)."""
-    names = [name for members in arguments.values() for name in members]
-    dims = np.ones((len(names), MAX_RANK), dtype=np.int32)
-    for row, name in enumerate(names):
+    ranks = _ranks(arguments)
+    dims = np.ones((len(ranks), MAX_RANK), dtype=np.int32)
+    for row, (name, _) in enumerate(ranks):
         dims[row, :len(shapes[name])] = shapes[name]
     return dims
 
@@ -62,7 +67,8 @@ class FlatArray:
     def __init__(self, array, dims, start: int, rank: int):
         self.array = array
         self.rank = rank
-        self._extents = [(dims, start + axis) for axis in range(rank)]
+        self._dims = dims
+        self._start = start
         strides = []
         stride = None
         for axis in range(rank - 1, 0, -1):  # the stride of axis k − 1 is d_k … d_{rank−1}
@@ -74,7 +80,7 @@ class FlatArray:
     @property
     def shape(self) -> tuple:
         """The array's shape (its ``dims`` row, read where asked)."""
-        return tuple(impl.subscript(None, table, at) for table, at in self._extents)
+        return tuple(impl.subscript(None, self._dims, self._start + axis) for axis in range(self.rank))
 
     def __getitem__(self, index):
         index = index if isinstance(index, tuple) else (index,)
@@ -94,10 +100,8 @@ def pack_members(packs, arguments: Arguments, shapes: tuple[str, int]) -> dict:
     scope would reach the loop as a global temporary, read from memory at every use."""
     raw = {name: getattr(pack, name) for pack, role in zip(packs, arguments) for name in arguments[role]}
     table, start = shapes
-    members = {}
-    for row, (name, rank) in enumerate((n, r) for members in arguments.values() for n, (_, r) in members.items()):
-        members[name] = FlatArray(raw[name], raw[table], start + MAX_RANK * row, rank)
-    return members
+    return {name: FlatArray(raw[name], raw[table], start + MAX_RANK * row, rank)
+            for row, (name, rank) in enumerate(_ranks(arguments))}
 
 
 def with_dims(arguments: Arguments, arrays: dict[str, np.ndarray], shapes: tuple[str, int]) -> np.ndarray:
@@ -112,7 +116,7 @@ def with_dims(arguments: Arguments, arrays: dict[str, np.ndarray], shapes: tuple
 
 def dims_entry(arguments: Arguments, shapes: tuple[str, int], name: str, axis: int) -> int:
     """Where in ``shapes[0]`` array ``name``'s extent along ``axis`` is."""
-    row = [n for members in arguments.values() for n in members].index(name)
+    row = [n for n, _ in _ranks(arguments)].index(name)
     return shapes[1] + MAX_RANK * row + axis
 
 
