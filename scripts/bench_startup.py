@@ -26,8 +26,7 @@ TARGET_SECONDS = 2.0
 def one_run(scenario: str, out: Path, patched: bool) -> tuple[float, dict[str, float]]:
     """Wall time (s) of one process and the phases its ``--verbose`` line names."""
     env = dict(os.environ, TIKWRC_TAICHI_PATCH="1" if patched else "0")
-    command = [sys.executable, "-c", "import sys; from tikwrc.cli import main; sys.argv[0] = 'tikwrc'; main()",
-               "--verbose", "run", scenario, "--out", str(out)]
+    command = [sys.executable, "-m", "tikwrc", "--verbose", "run", scenario, "--out", str(out)]  # as `tikwrc` runs
     started = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True, env=env, check=True)
     wall = time.perf_counter() - started

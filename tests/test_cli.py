@@ -139,7 +139,7 @@ def test_gpu_without_a_gpu_is_a_clear_error(tmp_path):
     import subprocess
     import sys
 
-    code = "from tikwrc.cli import main; main()"
+    code = "from tikwrc.cli import entry; entry()"
     proc = subprocess.run([sys.executable, "-c", code, "run", str(SCENARIOS / "moving_force.toml"), "--arch", "gpu",
                            "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
     if proc.returncode == 0:

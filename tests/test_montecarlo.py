@@ -28,7 +28,7 @@ from tikwrc.studies.montecarlo import QUANTITIES, Study, StudyError, run_study
 
 PATH = str((SCENARIOS / "fra_sprung_mass.toml").resolve())
 SHORT = ("solver.duration=1.0",)
-CLI = [sys.executable, "-c", "from tikwrc.cli import main; main()"]
+CLI = [sys.executable, "-c", "from tikwrc.cli import entry; entry()"]
 
 
 def _study(samples=6, seed=7, overrides=SHORT, path=PATH):

@@ -19,7 +19,7 @@ from tikwrc.config.model import build
 from tikwrc.config.scenario import load_scenario
 from tikwrc.studies.montecarlo import Study, StudyError, run_study
 
-CLI = [sys.executable, "-c", "from tikwrc.cli import main; main()"]
+CLI = [sys.executable, "-c", "from tikwrc.cli import entry; entry()"]
 SHORT = ("solver.duration=1.0",)
 
 
@@ -258,18 +258,29 @@ def test_an_unwritable_or_full_out_is_refused_before_any_work(tmp_path, monkeypa
     assert result.exit_code == 2 and "not writable (Permission denied)" in result.output
 
 
-def test_sigterm_stops_a_run_and_keeps_what_it_finished(tmp_path):
+@pytest.mark.parametrize("stop", ["SIGTERM", "Ctrl-C"])
+def test_sigterm_or_ctrl_c_stops_a_run_and_keeps_what_it_finished(tmp_path, stop):
+    """SIGTERM to the command; Ctrl-C as a terminal sends it, SIGINT to the whole process group,
+    the plot worker included (which ignores it and draws the finished steps)."""
     # the main job on a quarter step: 249,312 steps, about a minute of solving here, so that 12 s
     # is past the build (3 s here) and well before the end on a machine several times faster
-    proc = subprocess.Popen(CLI + ["run", "freight_viaduct", "--no-plots", "--set", "solver.dt=0.00025",
-                                   "--out", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    plots = ["--no-plots"] if stop == "SIGTERM" else []
+    proc = subprocess.Popen(CLI + ["run", "freight_viaduct", *plots, "--set", "solver.dt=0.00025",
+                                   "--out", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
     time.sleep(12.0)
     assert proc.poll() is None, "the run finished before it could be stopped"
-    proc.send_signal(signal.SIGTERM)
+    if stop == "SIGTERM":
+        proc.send_signal(signal.SIGTERM)
+    else:
+        os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err.decode()[-2000:]
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["interrupted"] is True and 0 < summary["steps"] < 249312
+    if stop == "Ctrl-C":
+        assert (tmp_path / "midspan.png").stat().st_size > 10_000 and (tmp_path / "wheels.png").exists()
+        assert "Traceback" not in err.decode()
 
 
 def test_outputs_honour_the_umask(tmp_path):

@@ -59,7 +59,7 @@ def test_sweep_rows_do_not_depend_on_the_number_of_workers(serial_sweep, tmp_pat
 def test_an_interrupted_sweep_resumed_gives_the_same_file(serial_sweep, tmp_path):
     """Start the sweep in a process, interrupt it (SIGINT) once a row is written, resume."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-c", "from tikwrc.cli import main; main()", *ARGS, "--workers", "1",
+    proc = subprocess.Popen([sys.executable, "-c", "from tikwrc.cli import entry; entry()", *ARGS, "--workers", "1",
                              "--out", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     target = tmp_path / "sweep.csv"
     deadline = time.monotonic() + 240.0

@@ -96,13 +96,13 @@ def _load_any(scenario: str, overrides: tuple[str, ...]) -> tuple[Any, Path, boo
     return model, path, not isinstance(model, Model)
 
 
-def _run_frame(model, path: Path, out_dir: Path | None, no_plots: bool) -> None:
+def _run_frame(model, path: Path, out_dir: Path | None, no_plots: bool, plotter=None) -> None:
     """``tikwrc run`` on a frame bridge: the 3D crossing (the Taichi kernel or scipy's direct solve)."""
     from tikwrc.output.frame_outputs import run_frame_into
 
     out_dir = out_dir or Path("out") / path.stem
     with _progress(f"{model.scenario.name[:40]}", delay=2.0):
-        result, written = run_frame_into(model, out_dir, plots=not no_plots)
+        result, written = run_frame_into(model, out_dir, plots=not no_plots, plotter=plotter)
     s = result.summary
     scheme = s["scheme"] if s["alpha"] is None else f"{s['scheme']}, alpha {s['alpha']:g}"
     linear = s["solver"] if s["pcg_iterations_mean"] is None else f"cg, {s['pcg_iterations_mean']:.2f} PCG iterations a step"
@@ -124,6 +124,18 @@ def _run_frame(model, path: Path, out_dir: Path | None, no_plots: bool) -> None:
                    f"changed in every pass; a smaller solver.dt resolves it)", err=True)
     click.echo(f"  wrote {', '.join(str(p) for p in written)}")
     _stopped_early(path, s, "a smaller solver.dt resolves the contact")
+
+
+def entry() -> None:
+    """The ``tikwrc`` console script: :func:`main`, then :func:`tikwrc.runtime.exit_now` (the
+    process ends without Python's module teardown)."""
+    from tikwrc import runtime
+
+    try:
+        main()
+    except SystemExit as done:
+        runtime.exit_now(done.code)
+    runtime.exit_now(0)
 
 
 class _Commands(click.Group):
@@ -176,29 +188,33 @@ def run(obj: dict | None, scenario: str, out_dir: Path | None, overrides: tuple[
         solver: str | None, no_plots: bool) -> None:
     """Run SCENARIO (a TOML file or a shipped scenario's name); write summary.json, history.csv, plots."""
     from tikwrc import runtime
+    from tikwrc.output.plot_worker import plot_worker
     from tikwrc.output.runner import run_into
     from tikwrc.solve import guards
 
     timings = {"imports": obj["imports"]} if obj else {}
     started = time.perf_counter()
     model, path, frame = _load_any(scenario, overrides)
-    if frame:
-        from tikwrc.config.frame_model import with_linear_solver
+    # matplotlib imported by a process of its own while Taichi starts here
+    with plot_worker(not no_plots) as plotter:
+        if frame:
+            from tikwrc.config.frame_model import with_linear_solver
 
-        if solver is not None:
-            model = with_linear_solver(model, solver)
-        if model.scenario.solver.linear_solver == "cg":
-            runtime.init(arch)
-        _run_frame(model, path, out_dir, no_plots)
-        return
-    timings["build"] = time.perf_counter() - started
-    out_dir = out_dir or Path("out") / path.stem
-    if (solver or model.scenario.solver.linear_solver) == "cg":
-        started = time.perf_counter()
-        runtime.init(arch)  # the entry point initialises Taichi; the library only asks for it
-        timings["Taichi init"] = time.perf_counter() - started
-    with _progress(f"{model.scenario.name[:40]}", delay=2.0) as progress:
-        result, written = run_into(model, out_dir, solver=solver, arch=arch, progress=progress, plots=not no_plots)
+            if solver is not None:
+                model = with_linear_solver(model, solver)
+            if model.scenario.solver.linear_solver == "cg":
+                runtime.init(arch)
+            _run_frame(model, path, out_dir, no_plots, plotter)
+            return
+        timings["build"] = time.perf_counter() - started
+        out_dir = out_dir or Path("out") / path.stem
+        if (solver or model.scenario.solver.linear_solver) == "cg":
+            started = time.perf_counter()
+            runtime.init(arch)  # the entry point initialises Taichi; the library only asks for it
+            timings["Taichi init"] = time.perf_counter() - started
+        with _progress(f"{model.scenario.name[:40]}", delay=2.0) as progress:
+            result, written = run_into(model, out_dir, solver=solver, arch=arch, progress=progress,
+                                       plots=not no_plots, plotter=plotter)
     timings.update(result.timings)
     s = result.summary
     click.echo(f"{s['scenario']}: {s['steps']} steps of {s['dt']:g} s in {s['wall_time']:.2f} s ({s['scheme']}, {s['solver']})")

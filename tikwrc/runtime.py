@@ -13,8 +13,10 @@ import logging
 import os
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
+from typing import NoReturn
 
 from tikwrc.base.errors import TikwrcError
 from tikwrc.base.registry import BACKENDS
@@ -303,6 +305,34 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
         _log.warning("Vulkan backend: f64 arithmetic requires device support (shaderFloat64)")
     _state.update(requested=arch, arch=actual)
     return actual
+
+
+def exit_now(code: object = 0) -> NoReturn:
+    """End the process with ``code`` (a ``SystemExit``'s: None, a status, or a message for stderr
+    and status 1) as Python's exit would, less its teardown of every module: 0.2 s after a run,
+    most of it Taichi's. The atexit handlers run (tikwrc's cache lock among them), then Taichi's
+    program is finalised, which writes its offline cache, and the standard streams are flushed.
+
+    A process with a thread besides the main one exits the usual way: Python joins its threads.
+    """
+    if not isinstance(code, int) and code is not None:
+        print(code, file=sys.stderr)
+        code = 1
+    status = code or 0
+    if threading.active_count() > 1:
+        sys.exit(status)
+    atexit._run_exitfuncs()
+    if _state:
+        import taichi as ti
+
+        try:
+            ti.reset()
+        except Exception:  # noqa: BLE001 (a finalisation that fails: Python's own exit, which tries again)
+            sys.exit(status)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):  # a closed pipe (tikwrc ... | head)
+            stream.flush()
+    os._exit(status)
 
 
 class RuntimeNotInitialised(TikwrcError, RuntimeError):

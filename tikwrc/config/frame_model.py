@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,9 +100,22 @@ def _vehicles(scenario: FrameScenario) -> tuple[list[Vehicle3D], list[float]]:
     return vehicles, positions
 
 
-def _shifted(profile, start: float):
-    """A profile along the scenario's x (from the bridge's start) read at global x."""
-    return lambda x: profile(np.asarray(x, dtype=float) - start)
+@dataclass(frozen=True)
+class _Shifted:
+    """A profile along the scenario's x (from the bridge's start) read at global x, with
+    ``side`` (±1) times half a cross-level profile added where there is one (a class, not a
+    closure, so that a model pickles: a plot worker receives it)."""
+
+    profile: Callable[[np.ndarray], np.ndarray]
+    start: float
+    cross_level: Callable[[np.ndarray], np.ndarray] | None = None
+    side: float = 1.0
+
+    def __call__(self, x) -> np.ndarray:
+        along = np.asarray(x, dtype=float) - self.start
+        if self.cross_level is None:
+            return self.profile(along)
+        return self.profile(along) + 0.5 * self.side * self.cross_level(along)
 
 
 @pinned
@@ -131,22 +145,20 @@ def build_frame_model(scenario: FrameScenario) -> FrameModel:
         raise scenario.error("solver.dt", f"{steps:,} steps are more than {MAX_STEPS:,}; a larger solver.dt")
     travel = (min(p + o for p, o in zip(positions, offsets)), max(positions) + speed * steps * dt)
     track = (travel[0] - 10.0, travel[1] + 10.0)
-    rails = tuple(_shifted(rail_profile(spec, key, scenario.error, track, travel), start)
-                  for spec, key in zip(scenario.rails, scenario.rail_keys))
+    left, right = (_Shifted(rail_profile(spec, key, scenario.error, track, travel), start)
+                   for spec, key in zip(scenario.rails, scenario.rail_keys))
     if scenario.cross_level is not None:
-        cross = _shifted(rail_profile(scenario.cross_level, "irregularity.cross_level", scenario.error, track,
-                                      travel), start)
-        average = rails[0]
-        rails = (lambda x: average(x) + 0.5 * cross(x), lambda x: average(x) - 0.5 * cross(x))
-    alignments = tuple(_shifted(rail_profile(spec, key, scenario.error, track, travel), start)
-                       for spec, key in zip(scenario.alignments, scenario.alignment_keys))
+        cross = rail_profile(scenario.cross_level, "irregularity.cross_level", scenario.error, track, travel)
+        left, right = _Shifted(left.profile, start, cross, 1.0), _Shifted(left.profile, start, cross, -1.0)
+    left_alignment, right_alignment = (_Shifted(rail_profile(spec, key, scenario.error, track, travel), start)
+                                       for spec, key in zip(scenario.alignments, scenario.alignment_keys))
     freqs, shapes = frame.modes(N_FREQUENCIES)
     labels = tuple(frame.mode_labels(shapes))
     ratio = scenario.bridge.damping_ratio
     pair = scenario.bridge.damping_frequencies or (float(freqs[0]), float(freqs[1]))
     rayleigh = rayleigh_coefficients(ratio, *pair)
-    system = FrameCrossing(frame, tuple(vehicles), start + np.array(positions), speed, profiles=rails,
-                           alignments=alignments, rayleigh=(float(rayleigh[0]), float(rayleigh[1])),
+    system = FrameCrossing(frame, tuple(vehicles), start + np.array(positions), speed, profiles=(left, right),
+                           alignments=(left_alignment, right_alignment), rayleigh=(float(rayleigh[0]), float(rayleigh[1])),
                            gravity=scenario.solver.gravity)
     history_bytes = 8 * (steps + 1) * system.n_dof
     if history_bytes > HISTORY_BYTES:

@@ -19,6 +19,7 @@ import numpy as np
 from tikwrc.base.tables import write_columns
 from tikwrc.config.frame_model import FrameModel
 from tikwrc.output.outdir import output_folder
+from tikwrc.output.plot_worker import PlotWorker, draw
 from tikwrc.output.results import write_summary
 from tikwrc.solve.frame_direct import FrameHistory, simulate_frame_direct
 from tikwrc.solve.frame_kernels import KernelSetup, PcgSettings, simulate_frame_kernels
@@ -221,9 +222,10 @@ def run_frame(model: FrameModel) -> FrameResult:
                        wall_time=wall, setup=setup)
 
 
-def run_frame_into(model: FrameModel, out_dir: Path, plots: bool = True) -> tuple[FrameResult, list[Path]]:
+def run_frame_into(model: FrameModel, out_dir: Path, plots: bool = True,
+                   plotter: PlotWorker | None = None) -> tuple[FrameResult, list[Path]]:
     """Run and write summary.json, history.csv (every ``output.every``-th step and the last) and
-    history.png into ``out_dir``."""
+    history.png (drawn by ``plotter`` where one is given) into ``out_dir``."""
     with output_folder(out_dir):
         result = run_frame(model)
         written = [out_dir / "summary.json", out_dir / "history.csv"]
@@ -232,7 +234,8 @@ def run_frame_into(model: FrameModel, out_dir: Path, plots: bool = True) -> tupl
         rows = np.unique(np.concatenate([np.arange(0, steps, model.scenario.output.every), [steps - 1]]))
         write_columns(written[1], names, columns, rows=rows)
         if plots:
-            written.append(plot_frame_history(model, result.history, out_dir))
+            written += draw(plotter, ["tikwrc.output.frame_outputs:plot_frame_history"], model, result.history,
+                            out_dir)
         write_summary(result.summary, written[0])
     return result, written
 

@@ -11,7 +11,8 @@ from matplotlib.ticker import MaxNLocator
 
 from tikwrc.base.files import atomic_write
 from tikwrc.models.effects import MOMENT_MAX, MOMENT_MIN, SHEAR_MAX, SHEAR_MIN, element_end_x
-from tikwrc.output.results import Result, acceleration_cutoff, lowpass
+from tikwrc.output.plot_worker import draw_here
+from tikwrc.output.results import Result, acceleration_cutoff, history_figures, lowpass
 
 DPI = 100
 
@@ -69,8 +70,13 @@ def _finish(fig, axes, path: Path, legend: str = "best") -> Path:
 
 
 def plot_history(result: Result, out_dir: Path) -> list[Path]:
-    """``midspan.png`` (deflection and filtered acceleration) and, if wheels were recorded,
-    ``wheels.png`` (displacement, acceleration, contact force)."""
+    """Every plot of the run's history (see :func:`tikwrc.output.results.history_figures`), one by one."""
+    return draw_here(history_figures(result), result, out_dir)
+
+
+def plot_midspan(result: Result, out_dir: Path) -> Path:
+    """``midspan.png``: each span's midspan deflection and filtered acceleration (at most
+    :data:`MAX_SPANS_PLOTTED` spans)."""
     h = result.history
     model = result.model
     n_spans = len(model.system.bridge.span_lengths)
@@ -90,24 +96,23 @@ def plot_history(result: Result, out_dir: Path) -> list[Path]:
     ax_a.set_ylabel(f"acceleration (m/s²)\nlow-pass {cutoff:.0f} Hz")
     ax_a.set_xlabel("time (s)")
     ax_d.set_title(model.scenario.name, fontsize=10)
-    paths = [_finish(fig, (ax_d, ax_a), Path(out_dir) / "midspan.png")]
-    if len(h.probes.wheels):
-        fig, axes = _figure((8, 7), 3)
-        for j, w in enumerate(h.probes.wheels):
-            axes[0].plot(*_envelope(h.t, 1e3 * h.wheel_displacement[:, j]), label=f"wheel {w}")
-            axes[1].plot(*_envelope(h.t, h.wheel_acceleration[:, j]), label=f"wheel {w}")
-            axes[2].plot(*_envelope(h.t, 1e-3 * h.wheel_force[:, j]), label=f"wheel {w}")
-        axes[0].set_ylabel("displacement (mm)")
-        axes[1].set_ylabel("acceleration (m/s²)")
-        axes[2].set_ylabel("contact force (kN)")
-        axes[2].set_xlabel("time (s)")
-        axes[0].set_title(f"{model.scenario.name}: recorded wheels", fontsize=10)
-        paths.append(_finish(fig, axes, Path(out_dir) / "wheels.png"))
-        if model.system.defects:
-            paths.append(plot_contact_along(result, out_dir))
-    if h.load_effects is not None and result.static_effects is not None and result.model.scenario.output.envelopes:
-        paths.append(plot_envelopes(result, out_dir))
-    return paths
+    return _finish(fig, (ax_d, ax_a), Path(out_dir) / "midspan.png")
+
+
+def plot_wheels(result: Result, out_dir: Path) -> Path:
+    """``wheels.png``: the recorded wheels' displacement, acceleration and contact force."""
+    h = result.history
+    fig, axes = _figure((8, 7), 3)
+    for j, w in enumerate(h.probes.wheels):
+        axes[0].plot(*_envelope(h.t, 1e3 * h.wheel_displacement[:, j]), label=f"wheel {w}")
+        axes[1].plot(*_envelope(h.t, h.wheel_acceleration[:, j]), label=f"wheel {w}")
+        axes[2].plot(*_envelope(h.t, 1e-3 * h.wheel_force[:, j]), label=f"wheel {w}")
+    axes[0].set_ylabel("displacement (mm)")
+    axes[1].set_ylabel("acceleration (m/s²)")
+    axes[2].set_ylabel("contact force (kN)")
+    axes[2].set_xlabel("time (s)")
+    axes[0].set_title(f"{result.model.scenario.name}: recorded wheels", fontsize=10)
+    return _finish(fig, axes, Path(out_dir) / "wheels.png")
 
 
 def plot_contact_along(result: Result, out_dir: Path) -> Path:

@@ -90,6 +90,21 @@ class Result:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+def history_figures(result: Result) -> list[str]:
+    """The plots of a run's history, by their functions (``module:function``): ``midspan.png``;
+    ``wheels.png`` where wheels were recorded, and then ``contact_along.png`` where the rail has
+    defects; ``envelopes.png`` where the run recovered the load effects' envelopes."""
+    names = ["plot_midspan"]
+    if len(result.history.probes.wheels):
+        names.append("plot_wheels")
+        if result.model.system.defects:
+            names.append("plot_contact_along")
+    if result.history.load_effects is not None and result.static_effects is not None \
+            and result.model.scenario.output.envelopes:
+        names.append("plot_envelopes")
+    return [f"tikwrc.output.plotting:{name}" for name in names]
+
+
 def _daf(dynamic_min: float, dynamic_max: float, static_min: float, static_max: float) -> tuple[float, float | None]:
     """Static extreme (the larger in magnitude) and dynamic over static in its direction."""
     static = static_min if abs(static_min) >= abs(static_max) else static_max

@@ -14,8 +14,10 @@ from tikwrc.base.registry import LINEAR_SOLVERS
 from tikwrc.base.threads import pinned
 from tikwrc.config.model import Model
 from tikwrc.models.settings import ProgressCallback
+from tikwrc.output.plot_worker import PlotWorker, draw
 from tikwrc.output.results import (
     Result,
+    history_figures,
     static_load_effects,
     summarize,
     write_envelopes_csv,
@@ -99,19 +101,22 @@ def expected_output_bytes(model: Model, plots: bool = True) -> int:
 
 
 def run_into(model: Model, out_dir: Path, solver: str | None = None, arch: str | None = None,
-             progress: ProgressCallback | None = None, plots: bool = True) -> tuple[Result, list[Path]]:
+             progress: ProgressCallback | None = None, plots: bool = True,
+             plotter: PlotWorker | None = None) -> tuple[Result, list[Path]]:
     """:func:`run` into ``out_dir`` — checked and locked before the run (see :mod:`tikwrc.output.outdir`),
-    its large histories spooled there — then :func:`write_outputs`; the result and the files."""
+    its large histories spooled there — then :func:`write_outputs` (the plots drawn by ``plotter``
+    where one is given); the result and the files."""
     from tikwrc.output.outdir import output_folder
 
     out_dir = Path(out_dir)
     with output_folder(out_dir, expected_output_bytes(model, plots=plots)):
         result = run(model, solver=solver, arch=arch, progress=progress, spool_folder=str(out_dir))
-        return result, write_outputs(result, out_dir, plots=plots)
+        return result, write_outputs(result, out_dir, plots=plots, plotter=plotter)
 
 
-def write_outputs(result: Result, out_dir: Path, plots: bool = True) -> list[Path]:
-    """Write ``summary.json``, ``history.csv`` and the PNG plots into ``out_dir``."""
+def write_outputs(result: Result, out_dir: Path, plots: bool = True, plotter: PlotWorker | None = None) -> list[Path]:
+    """Write ``summary.json``, ``history.csv`` and the PNG plots (drawn by ``plotter`` where one
+    is given, see :mod:`tikwrc.output.plot_worker`) into ``out_dir``."""
     out_dir = Path(out_dir)
     written = [out_dir / "summary.json", out_dir / "history.csv"]
     try:
@@ -124,10 +129,8 @@ def write_outputs(result: Result, out_dir: Path, plots: bool = True) -> list[Pat
             write_envelopes_csv(result, written[-1])
         result.timings["files"] = time.perf_counter() - started
         if plots:
-            from tikwrc.output.plotting import plot_history
-
             started = time.perf_counter()
-            written += plot_history(result, out_dir)
+            written += draw(plotter, history_figures(result), result, out_dir)
             result.timings["plots"] = time.perf_counter() - started
     except OSError as err:
         kept = [p.name for p in written if p.exists()]

@@ -1,0 +1,6 @@
+"""``python -m tikwrc``: the command line, as the ``tikwrc`` console script runs it."""
+
+from tikwrc.cli import entry
+
+if __name__ == "__main__":
+    entry()
