@@ -99,3 +99,72 @@ def test_a_crossing_interrupted_inside_its_run_is_not_a_row(monkeypatch):
         summary={"interrupted": True, "diverged": False}))
     with pytest.raises(KeyboardInterrupt):
         run_speed(str(SCENARIOS / "two_mass.toml"), (), 30.0)
+
+
+# -- speeds as the batch axis of one kernel (issue 16 item 3) ----------------------------------
+
+
+def test_batched_speeds_give_the_rows_of_speeds_run_one_by_one(serial_sweep, tmp_path):
+    """The fixture ran its ten speeds four to a batch (the default); one by one gives the same
+    file, to the byte. A random rail tabulated on a grid: two speeds batched against alone."""
+    result = CliRunner().invoke(main, ARGS + ["--workers", "1", "--batch", "1", "--out", str(tmp_path / "one")])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "one" / "sweep.csv").read_text() == (serial_sweep / "sweep.csv").read_text()
+    rough = ["sweep", str(SCENARIOS / "montecarlo_fra.toml"), "--speed", "24:25:1", "--workers", "1"]
+    for batch in ("1", "2"):
+        result = CliRunner().invoke(main, rough + ["--batch", batch, "--out", str(tmp_path / f"rough{batch}")])
+        assert result.exit_code == 0, result.output
+    assert (tmp_path / "rough1" / "sweep.csv").read_text() == (tmp_path / "rough2" / "sweep.csv").read_text()
+
+
+def _models(name, *overrides_of_each):
+    from tikwrc.config.model import build
+    from tikwrc.config.scenario import load_scenario
+
+    return [build(load_scenario(SCENARIOS / name, list(overrides))) for overrides in overrides_of_each]
+
+
+def test_a_batch_ends_each_history_at_its_own_step_count():
+    """Two crossings of the bouncing wheel (dropped 5 m before the bridge), one stopped at 0.3 s,
+    after it lands (0.046 s) and before it leaves the rail again (0.345 s): run together, the
+    short one has the history it has alone — the separations the batch went on to compute past
+    its end are not its own."""
+    import numpy as np
+
+    from tikwrc.output.runner import run, run_together
+
+    short, long = _models("bouncing_wheel.toml", ["vehicles.0.position=-5", "solver.duration=0.3"],
+                          ["vehicles.0.position=-5", "solver.duration=2.0"])
+    together = run_together([short, long])
+    for model, result in zip((short, long), together):
+        alone = run(model)
+        assert len(result.history.t) == model.settings.steps + 1
+        for name in ("t", "displacement", "acceleration", "wheel_force", "separated", "cg_iterations"):
+            assert np.array_equal(getattr(result.history, name), getattr(alone.history, name)), name
+        assert result.history.first_separation_time == alone.history.first_separation_time
+        for key in ("contact_force_min", "contact_force_max", "daf", "separated", "first_separation_time"):
+            assert result.summary[key] == alone.summary[key], key
+    # the wheel starts in the air: the long run leaves the rail again after its first landing
+    assert together[1].history.first_separation_time is not None
+    assert together[0].history.first_separation_time is None
+
+
+def test_a_batch_stopped_by_ctrl_c_keeps_the_crossings_that_had_ended():
+    from tikwrc.output.runner import run_together
+
+    short, long = _models("two_mass.toml", ["solver.duration=0.02"], [])  # 40 steps, and 1,000
+
+    def stop(done, total):
+        raise KeyboardInterrupt  # after the first chunk of 50 steps
+
+    done = run_together([short, long], progress=stop)
+    assert done[0].summary["interrupted"] is False and done[0].summary["steps"] == short.settings.steps
+    assert done[1].summary["interrupted"] is True and done[1].summary["steps"] < long.settings.steps
+
+
+def test_models_that_differ_beyond_their_motion_are_not_batched():
+    from tikwrc.output.runner import BatchError, run_together
+
+    coarse, fine = _models("two_mass.toml", [], ["bridge.elements_per_span=20"])
+    with pytest.raises(BatchError, match="differ only in their motion"):
+        run_together([coarse, fine])

@@ -200,8 +200,8 @@ def run(scenario: str | Path, set_keys: Mapping[str, Any] | Sequence[str] | None
 
 
 def sweep(scenario: str | Path, speeds: Sequence[float], out: str | Path,
-          set_keys: Mapping[str, Any] | Sequence[str] | None = None, *, workers: int = 1, resume: bool = False,
-          arch: str = "cpu", **keys: Any) -> dict[str, np.ndarray]:
+          set_keys: Mapping[str, Any] | Sequence[str] | None = None, *, workers: int = 1, batch: int | None = None,
+          resume: bool = False, arch: str = "cpu", **keys: Any) -> dict[str, np.ndarray]:
     """Run a scenario at each speed (m/s), each until its last axle has left the bridge.
 
     Parameters
@@ -216,6 +216,10 @@ def sweep(scenario: str | Path, speeds: Sequence[float], out: str | Path,
         Overrides, as for :func:`run`.
     workers : int
         Processes running speeds in parallel.
+    batch : int, optional
+        Neighbouring speeds run together as the batch axis of one kernel, a thread each (default
+        ``tikwrc.studies.sweep.DEFAULT_BATCH``; a frame bridge's speeds run one by one). The
+        rows are the same whatever the batch.
     resume : bool
         Keep the rows of an earlier run of the same sweep in ``out`` and run the rest.
     arch : str
@@ -235,7 +239,7 @@ def sweep(scenario: str | Path, speeds: Sequence[float], out: str | Path,
     from tikwrc.config.frame_scenario import frame_scenario_from_dict, is_frame
     from tikwrc.config.model import build
     from tikwrc.config.scenario import load_scenario, load_scenario_data, resolve_scenario
-    from tikwrc.studies.sweep import SweepError, SweepPlan, frame_columns, read_table, run_sweep
+    from tikwrc.studies.sweep import DEFAULT_BATCH, SweepError, SweepPlan, frame_columns, read_table, run_sweep
 
     overrides = overrides_of(set_keys, **keys)
     path = resolve_scenario(scenario)
@@ -249,7 +253,8 @@ def sweep(scenario: str | Path, speeds: Sequence[float], out: str | Path,
         raise SweepError("speeds: give one or more speeds > 0 (m/s)")
     plan = SweepPlan(scenario=str(path.resolve()), overrides=overrides, speeds=values)
     rows, interrupted = run_sweep(plan, Path(out), 0 if frame else len(loaded.bridge.spans), workers=workers,
-                                  resume=resume, arch=arch, scenario=loaded, header=frame_columns() if frame else None)
+                                  resume=resume, arch=arch, scenario=loaded, header=frame_columns() if frame else None,
+                                  batch=DEFAULT_BATCH if batch is None else batch)
     if interrupted:
         raise KeyboardInterrupt
     header, table = read_table(Path(out) / "sweep.csv")

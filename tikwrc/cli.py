@@ -409,12 +409,16 @@ def _range(text: str) -> tuple[float, float, float]:
 @click.option("--speed-ratio", "ratio_range", default=None, metavar="START:STOP:STEP",
               help="Speed ratios c / (2 L f1) instead, L and f1 of the first span.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Override a scenario value.")
-@click.option("--workers", type=click.IntRange(min=1), default=None, help="Processes [default: the CPU count].")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Processes [default: the CPU count over --batch; a frame bridge's: the CPU count].")
+@click.option("--batch", type=click.IntRange(min=1), default=None,
+              help="Neighbouring speeds run together as the batch axis of one kernel, a thread each (2D bridges) "
+                   "[default: 4].")
 @click.option("--resume", is_flag=True, help="Keep the rows already in DIR/sweep.csv and run the rest.")
 @click.option("--arch", type=click.Choice(BACKENDS.names), default="cpu", show_default=True)
 @click.option("--out", "out_dir", type=OUT_PATH, default=None,
               help="Output folder [default: out/<scenario name>-sweep].")
-def sweep(scenario, speed_range, unit, ratio_range, overrides, workers, resume, arch, out_dir) -> None:
+def sweep(scenario, speed_range, unit, ratio_range, overrides, workers, batch, resume, arch, out_dir) -> None:
     """Run SCENARIO at each speed; write sweep.csv (a row per speed) and sweep.png.
 
     Each speed runs until the last axle has left the bridge. Ctrl-C keeps the finished rows;
@@ -423,6 +427,7 @@ def sweep(scenario, speed_range, unit, ratio_range, overrides, workers, resume, 
     import os
 
     from tikwrc.studies.sweep import (
+        DEFAULT_BATCH,
         SweepError,
         SweepPlan,
         frame_columns,
@@ -448,11 +453,13 @@ def sweep(scenario, speed_range, unit, ratio_range, overrides, workers, resume, 
         _fail(err.message)
     out_dir = out_dir or Path("out") / f"{path.stem}-sweep"
     plan = SweepPlan(scenario=str(path.resolve()), overrides=tuple(overrides), speeds=tuple(float(v) for v in speeds))
-    workers = workers or os.cpu_count() or 1
+    cores = os.cpu_count() or 1
+    batch = batch or DEFAULT_BATCH
+    workers = workers or (cores if frame else max(1, cores // batch))
     with _progress("speeds") as progress:
         rows, interrupted = run_sweep(plan, out_dir, 0 if frame else len(model.scenario.bridge.spans),
                                       workers=workers, resume=resume, arch=arch, progress=progress,
-                                      scenario=model.scenario, header=frame_columns() if frame else None)
+                                      scenario=model.scenario, header=frame_columns() if frame else None, batch=batch)
     from tikwrc.output.plotting import plot_frame_sweep, plot_sweep
 
     written = [out_dir / "sweep.csv"]

@@ -36,6 +36,7 @@ from tikwrc.kernels.layout import (
     CONTACT_HERTZ,
     COSINE_DIP,
     FLAT,
+    IPAR_MOTION_STRIDE,
     IPAR_N_DEFECTS,
     IPAR_NAX,
     IPAR_NB,
@@ -175,11 +176,12 @@ def spring_shift(S: ti.template(), b, w):
 
 
 @ti.func
-def axle_x(S: ti.template(), w, t):
-    """x (m) of axle ``w`` at time ``t``: its start plus its direction times its motion's travel
-    ``s_k + τ (v_k + a_k τ / 2)`` in the segment ``k`` that has started by ``t`` (a bisection
-    over the segments' start times; one segment: ``v t`` exactly)."""
-    m = S.axi[w, AXI_MOTION]
+def axle_x(S: ti.template(), b, w, t):
+    """x (m) of sample ``b``'s axle ``w`` at time ``t``: its start plus its direction times its
+    motion's travel ``s_k + τ (v_k + a_k τ / 2)`` in the segment ``k`` that has started by ``t``
+    (a bisection over the segments' start times; one segment: ``v t`` exactly). The samples of a
+    batch share one set of motions or each has its own (a sweep's speeds)."""
+    m = b * S.ipar[IPAR_MOTION_STRIDE] + S.axi[w, AXI_MOTION]
     lo = 0
     hi = S.ipar[IPAR_NSEGMENTS] - 1
     while lo < hi:
@@ -203,7 +205,7 @@ def locate_axles(S: ti.template(), b, t):
     n_el = S.ipar[IPAR_NEL]
     length = S.par[PAR_LENGTH]
     for w in range(S.ipar[IPAR_NAX]):
-        x = axle_x(S, w, t)
+        x = axle_x(S, b, w, t)
         e = -1
         for k in ti.static(range(4)):
             S.axw[b, w, k] = 0.0

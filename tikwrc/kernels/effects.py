@@ -27,10 +27,10 @@ from tikwrc.kernels.layout import AXS_ELEM, AXW_FORCE, BAND_C, BAND_K, IPAR_NAX,
 
 
 @ti.func
-def whole_shape_row(S: ti.template(), w, e, t):
+def whole_shape_row(S: ti.template(), b, w, e, t):
     """Axle ``w``'s shape row in its element ``e`` at time ``t``, unmasked (the kernels' own row
     is masked at the supports, whose share of the load is the reaction's)."""
-    return hermite(axle_x(S, w, t) - S.egeo[e, 0], S.egeo[e, 1])
+    return hermite(axle_x(S, b, w, t) - S.egeo[e, 0], S.egeo[e, 1])
 
 
 @ti.func
@@ -41,7 +41,7 @@ def load_effects(S: ti.template(), b, s, t):
         e = S.axs[b, w, AXS_ELEM]
         if e >= 0:
             load = -S.axw[b, w, AXW_FORCE]  # on the bridge, y up: a wheel's −F, a moving force's −P
-            shape = whole_shape_row(S, w, e, t)
+            shape = whole_shape_row(S, b, w, e, t)
             for k in ti.static(range(4)):
                 S.eload[b, e, k] = S.eload[b, e, k] + load * shape[k]
     if ti.static(S.modal):
@@ -128,7 +128,7 @@ def static_solution(S: ti.template(), b, t):
         e = S.axs[b, w, AXS_ELEM]
         if e >= 0:
             d = S.edof[e, 0]
-            shape = whole_shape_row(S, w, e, t)
+            shape = whole_shape_row(S, b, w, e, t)
             for k in ti.static(range(4)):
                 S.wfe[b, d + k] = S.wfe[b, d + k] + (-S.axw[b, w, AXW_FORCE] * shape[k] * S.efree[d + k])
     y1 = 0.0

@@ -69,13 +69,15 @@ N_PAR = len(PARAMETERS)
 #: wheels, profile terms, the PCG and contact-pass limits, the preconditioner, whether the
 #: banded preconditioner is exact, the profile's kind, a grid's points, the motions' segments,
 #: the rows of local defects (rail defects and wheel flats), the track probes' rows (after the
-#: bridge probes' in ``pn``/``pdof``) and their first history channel
+#: bridge probes' in ``pn``/``pdof``) and their first history channel, and the rows of ``motion``
+#: from one sample's motions to the next's (0: the batch's samples share one set)
 INT_PARAMETERS = ("n_bridge", "n_vehicle", "n_axles", "n_elements", "n_probes", "n_recorded", "n_terms",
                   "cg_max_iterations", "contact_max_iterations", "preconditioner", "exact_preconditioner",
-                  "profile_kind", "grid_points", "motion_segments", "n_defects", "n_track_rows", "track_channel")
+                  "profile_kind", "grid_points", "motion_segments", "n_defects", "n_track_rows", "track_channel",
+                  "motion_stride")
 (IPAR_NB, IPAR_NV, IPAR_NAX, IPAR_NEL, IPAR_NPROBE, IPAR_NREC, IPAR_NTERMS, IPAR_CG_MAX,
  IPAR_CONTACT_MAX, IPAR_PRECOND, IPAR_EXACT_PRECOND, IPAR_PROFILE_MODE, IPAR_NGRID,
- IPAR_NSEGMENTS, IPAR_N_DEFECTS, IPAR_N_TRACK_ROWS, IPAR_TRACK_CHANNEL) = range(len(INT_PARAMETERS))
+ IPAR_NSEGMENTS, IPAR_N_DEFECTS, IPAR_N_TRACK_ROWS, IPAR_TRACK_CHANNEL, IPAR_MOTION_STRIDE) = range(len(INT_PARAMETERS))
 N_IPAR = len(INT_PARAMETERS)
 from tikwrc.base.registry import CONTACT_HERTZ, PRECOND_JACOBI, PRECOND_SGS  # noqa: E402,F401  (the kernels read them here)
 

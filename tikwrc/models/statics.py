@@ -217,29 +217,38 @@ def quasi_static_displacement(system: CoupledSystem, x_probes: np.ndarray, times
     return out
 
 
-def golden_minimum(f, lo: float, hi: float, tolerance: float) -> float:
-    """The minimum of a unimodal ``f`` on ``[lo, hi]`` by golden-section search (to ``tolerance``)."""
+def golden_minima(f, lo: np.ndarray, hi: np.ndarray, tolerance: np.ndarray) -> np.ndarray:
+    """The minima of unimodal functions, function ``i`` on ``[lo_i, hi_i]``, by golden-section
+    searches to ``tolerance_i`` run side by side: ``f(t)`` takes one abscissa per function and
+    returns their values, so each iteration is one call (each search takes the steps it would
+    alone, to the bit, given the same values)."""
     ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    a, b = lo, hi
+    a, b = np.array(lo, dtype=float), np.array(hi, dtype=float)
+    tolerance = np.asarray(tolerance, dtype=float)
     c, d = b - ratio * (b - a), a + ratio * (b - a)
     fc, fd = f(c), f(d)
-    while b - a > tolerance:
-        if fc <= fd:
-            b, d, fd = d, c, fc
-            c = b - ratio * (b - a)
-            fc = f(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + ratio * (b - a)
-            fd = f(d)
-    return float(min(fc, fd))
+    active = b - a > tolerance
+    while active.any():
+        left = active & (fc <= fd)  # the minimum is in [a, d]: d ← c, and a new c
+        right = active & ~(fc <= fd)  # in [c, b]: c ← d, and a new d
+        b = np.where(left, d, b)
+        d, fd = np.where(left, c, d), np.where(left, fc, fd)
+        a = np.where(right, c, a)
+        c, fc = np.where(right, d, c), np.where(right, fd, fc)
+        c = np.where(left, b - ratio * (b - a), c)
+        d = np.where(right, a + ratio * (b - a), d)
+        values = f(np.where(left, c, d))
+        fc, fd = np.where(left, values, fc), np.where(right, values, fd)
+        active = b - a > tolerance
+    return np.minimum(fc, fd)
 
 
 def quasi_static_extremes(system: CoupledSystem, x_probes: np.ndarray, times: np.ndarray,
                           stride: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Min and max over the run of the quasi-static probe deflections: sampled every ``stride``
     steps, refined over the steps around each extreme, then between those steps by a bounded
-    1-D minimisation (the response is smooth in time), so the extreme does not depend on dt.
+    1-D minimisation (golden-section searches, every probe's and extreme's side by side; the
+    response is smooth in time), so the extreme does not depend on dt.
 
     Returns ``(minimum, maximum, sampled_times, sampled_values)`` with shapes (n_p,), (n_p,),
     (n_s,), (n_s, n_p).
@@ -249,23 +258,30 @@ def quasi_static_extremes(system: CoupledSystem, x_probes: np.ndarray, times: np
     idx = np.arange(0, len(times), stride)
     if idx[-1] != len(times) - 1:
         idx = np.append(idx, len(times) - 1)
+    x_probes = np.asarray(x_probes, dtype=float)
     influence = influence_vectors(system, x_probes)
     sampled = quasi_static_displacement(system, x_probes, times[idx], g=influence)
     n_p = sampled.shape[1]
-    minimum, maximum = np.zeros(n_p), np.zeros(n_p)
+    extremes = np.zeros((2, n_p))  # signed: the minimum of sign × deflection
+    searches = []  # (extreme, probe, sign, lo, hi)
     for p in range(n_p):
-        probe = np.asarray(x_probes)[p:p + 1]
         g = influence[:, p:p + 1]
-        for pick, out, sign in ((np.argmin, minimum, 1.0), (np.argmax, maximum, -1.0)):
+        for e, (pick, sign) in enumerate(((np.argmin, 1.0), (np.argmax, -1.0))):
             j = idx[pick(sampled[:, p])]
             window = np.arange(max(0, j - stride), min(len(times), j + stride + 1))
-            fine = sign * quasi_static_displacement(system, probe, times[window], g=g)[:, 0]
+            fine = sign * quasi_static_displacement(system, x_probes[p:p + 1], times[window], g=g)[:, 0]
             k = window[int(np.argmin(fine))]
-            best = float(fine.min())
+            extremes[e, p] = float(fine.min())
             lo, hi = times[max(k - 1, 0)], times[min(k + 1, len(times) - 1)]
             if hi > lo:
-                value = golden_minimum(lambda t: sign * quasi_static_displacement(system, probe, np.array([t]), g=g)[0, 0],
-                                       lo, hi, 1e-9 * (hi - lo))
-                best = min(best, value)
-            out[p] = sign * best
-    return minimum, maximum, times[idx], sampled
+                searches.append((e, p, sign, lo, hi))
+    if searches:
+        which, probes, signs, lo, hi = (np.array(column) for column in zip(*searches))
+        rows = np.arange(len(searches))
+
+        def deflections(t: np.ndarray) -> np.ndarray:  # search i's sign × its probe's deflection at t_i
+            return signs * quasi_static_displacement(system, x_probes, t, g=influence)[rows, probes]
+
+        found = golden_minima(deflections, lo, hi, 1e-9 * (hi - lo))
+        np.minimum.at(extremes, (which, probes), found)
+    return extremes[0], -extremes[1], times[idx], sampled

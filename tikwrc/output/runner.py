@@ -3,8 +3,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +74,46 @@ def run(model: Model, solver: str | None = None, arch: str | None = None,
     summary = summarize(model, history, wall, label, used_arch, static_effects=static_effects)
     return Result(model=model, history=history, summary=summary, timings=_timings(history, wall),
                   static_effects=static_effects)
+
+
+class BatchError(TikwrcError, ValueError):
+    """Models that cannot run as one batch."""
+
+
+@pinned
+def run_together(models: Sequence[Model], arch: str | None = None,
+                 progress: ProgressCallback | None = None) -> list[Result]:
+    """Run ``models`` as one batch of the Taichi kernel, a thread a sample: one scenario at
+    several speeds (a sweep's), the same model otherwise — the caller makes sure of that; here
+    the solver settings (but the step count), the DOFs, axles and motions are checked. Each
+    model runs its own steps (the batch advances to the most); their results in order, each as
+    :func:`run` gives it (without load effects), an interrupted one marked so where it had not
+    reached its end."""
+    from tikwrc import runtime
+    from tikwrc.solve.driver import simulate
+
+    if not models:
+        return []
+    first = models[0]
+    for model in models[1:]:
+        same = (dataclasses.replace(model.settings, steps=first.settings.steps) == first.settings
+                and model.system.n_dof == first.system.n_dof and model.system.n_axles == first.system.n_axles
+                and len(model.system.motions) == len(first.system.motions) and model.stability == first.stability)
+        if not same:
+            raise BatchError(f"{model.scenario.name}: a batch's models must differ only in their motion "
+                             f"(solver settings, DOFs, axles and motions as {first.scenario.name}'s)")
+    used_arch = runtime.require(arch)
+    started = time.perf_counter()
+    try:
+        histories = simulate(first.system, first.settings, first.probes, progress=progress, parallel_samples=True,
+                             samples=[model.system for model in models],
+                             steps=[model.settings.steps for model in models])
+    except ValueError as err:  # what the packing refuses in a batch (rail profiles on different grids)
+        raise BatchError(f"{first.scenario.name}: these models cannot run as one batch ({err})") from err
+    wall = time.perf_counter() - started
+    label = "explicit" if first.stability is not None else "cg"
+    return [Result(model=model, history=history, summary=summarize(model, history, wall, label, used_arch),
+                   timings={"run": wall}) for model, history in zip(models, histories)]
 
 
 def _timings(history, wall: float) -> dict[str, float]:

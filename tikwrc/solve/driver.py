@@ -2,8 +2,8 @@
 
 The state lives in Taichi ndarrays for the whole run; Python only launches one ``advance``
 kernel per chunk of steps (sized to take about half a second) and copies that chunk's history
-rows out. A batch of samples — the same bridge and vehicles on different rail profiles —
-advances in the same launches, one sample per thread.
+rows out. A batch of samples — the same bridge and vehicles on different rail profiles, or at
+different speeds — advances in the same launches, one sample per thread.
 """
 
 from __future__ import annotations
@@ -105,26 +105,43 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
              profiles: Sequence[Profile] | None = None,
              progress: ProgressCallback | None = None,
              target_chunk_seconds: float = 0.5, parallel_samples: bool = False,
-             spool_folder: str | None = None, load_effects: bool = False) -> list[History]:
-    """Run the crossing with the Taichi PCG solver; one :class:`History` per rail profile.
+             spool_folder: str | None = None, load_effects: bool = False,
+             samples: Sequence[CoupledSystem] | None = None,
+             steps: Sequence[int] | None = None) -> list[History]:
+    """Run the crossing with the Taichi PCG solver; one :class:`History` per sample.
 
-    ``profiles`` defaults to the system's own. ``parallel_samples`` runs each sample of the
-    batch on a thread of its own (see :func:`tikwrc.kernels.advance.advance`). Ctrl-C between chunks
-    stops the run and returns what was finished, marked ``interrupted``. Histories larger than
-    :data:`tikwrc.solve.recording.SPOOL_THRESHOLD` are kept on disk in ``spool_folder`` (see
-    :class:`~tikwrc.solve.recording.HistorySpool`), block by block as the kernels advance.
+    The samples are ``system`` on each of ``profiles`` (default: the system's own), or
+    ``samples``: ``system``'s model on each one's rail profile and motions (a sweep's speeds,
+    checked to share everything else by the caller), each run for its own count of ``steps``
+    (default: ``settings.steps``; the batch advances to the most, a sample's history ends at its
+    own). ``parallel_samples`` runs each sample of the batch on a thread of its own (see
+    :func:`tikwrc.kernels.advance.advance`). Ctrl-C between chunks stops the run and returns what
+    was finished, marked ``interrupted`` where a sample had not reached its end. Histories
+    larger than :data:`tikwrc.solve.recording.SPOOL_THRESHOLD` are kept on disk in
+    ``spool_folder`` (see :class:`~tikwrc.solve.recording.HistorySpool`), block by block as the
+    kernels advance.
     """
     from tikwrc.kernels.advance import advance, pack_arguments
     from tikwrc.runtime import require
 
     arch = require()
     modal = is_modal(system.bridge)
-    profiles = [system.profile] if profiles is None else list(profiles)
-    systems = [dataclasses.replace(system, profile=p) for p in profiles]
+    if samples is not None:
+        systems = list(samples)
+        profiles = [s.profile for s in systems]
+    else:
+        profiles = [system.profile] if profiles is None else list(profiles)
+        systems = [dataclasses.replace(system, profile=p) for p in profiles]
+    ends = [settings.steps] * len(systems) if steps is None else [int(n) for n in steps]
+    if len(ends) != len(systems) or min(ends) < 1:
+        raise ValueError("steps: one count of at least 1 for each sample")
+    if load_effects and len(set(ends)) > 1:
+        raise ValueError("the load effects' envelopes cover every step of the batch: its samples' steps must be equal")
     states = [initial_state(s) for s in systems]
-    total = settings.steps
+    total = max(ends)
     capacity = min(total, 20000)
-    arrays = build_arrays(system, settings, probes, profiles, states, chunk=capacity, effects=load_effects)
+    arrays = build_arrays(system, settings, probes, profiles, states, chunk=capacity, effects=load_effects,
+                          moving=systems if samples is not None else None)
     device = KernelArrays(arrays, arch)
     packs = pack_arguments(device.arrays)
     # a wide band's kernels are compiled for its half-bandwidth (tikwrc.kernels.band)
@@ -157,7 +174,8 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
             for i in range(len(profiles)):
                 block = _unpack_chunk(rows[i], probes.counts())
                 spool.put(i, done + 1, block)
-                found.append(bound.violation(block, times))
+                own = max(0, min(chunk, ends[i] - done))  # the rows within the sample's own steps
+                found.append(bound.violation({k: v[:own] for k, v in block.items()}, times[:own]) if own else None)
             if any(found):
                 # the run ends at the first step beyond the bound (every sample of the batch)
                 cut = min(f[0] for f in found if f) + 1
@@ -171,6 +189,8 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
                 state = {name: device.read(name) for name in ("u", "v", "a")}
                 status = device.read("axs")[:, :, L.AXS_STATUS] > 0
                 for i, sample in enumerate(systems):  # each sample's own rail profile
+                    if done > ends[i]:
+                        continue
                     residuals[i].append(equilibrium.residual(done * settings.dt, state["u"][i], state["v"][i],
                                                              state["a"][i], status[i], system=sample))
             if progress is not None:
@@ -182,12 +202,15 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
         _log.warning("interrupted after %d of %d steps", done, total)
     first_sep = device.read("bst")[:, L.BST_FIRST_SEPARATION]
     envelopes = device.read("env").copy() if load_effects else None
-    t = np.arange(done + 1) * settings.dt
     histories = []
     for i in range(len(profiles)):
-        merged = spool.fields(i, done + 1)
-        sep = float(first_sep[i]) if first_sep[i] >= 0.0 else None
-        history = stack_history(t, probes, merged, sep, interrupted, chunks=tuple(timings), diverged=diverged[i])
+        reached = min(done, ends[i])
+        t = np.arange(reached + 1) * settings.dt
+        merged = spool.fields(i, reached + 1)
+        # a separation in the steps the batch ran beyond this sample's end is not its own
+        sep = float(first_sep[i]) if 0.0 <= first_sep[i] <= t[-1] * (1.0 + 1e-12) else None
+        history = stack_history(t, probes, merged, sep, interrupted and done < ends[i], chunks=tuple(timings),
+                                diverged=diverged[i])
         histories.append(dataclasses.replace(history, equilibrium_residual_max=max(residuals[i], default=None),
                                              load_effects=envelopes[i] if envelopes is not None else None))
     return histories

@@ -79,9 +79,12 @@ def _pad(a: np.ndarray, dtype) -> np.ndarray:
 
 def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes,
                  profiles: Sequence[Profile], states: Sequence[InitialState],
-                 chunk: int, effects: bool = False) -> dict[str, np.ndarray]:
+                 chunk: int, effects: bool = False,
+                 moving: Sequence[CoupledSystem] | None = None) -> dict[str, np.ndarray]:
     """Every kernel array as numpy, for a batch of ``len(profiles)`` samples; with ``effects``
-    the element matrices (of the FE beam: a modal bridge's too) and the load effects' extremes."""
+    the element matrices (of the FE beam: a modal bridge's too) and the load effects' extremes.
+    ``moving``: each sample's system where their motions differ (a sweep's speeds: the same
+    model otherwise); None: every sample moves as ``system``."""
     beam = system.bridge
     nb, n = system.n_beam, system.n_dof
     batch = len(profiles)
@@ -120,7 +123,9 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     linearised = system.nonlinear_contact or system.damped_contact
     axi = np.stack([system.axle_dof, system.axle_massless.astype(int), system.axle_motion, system.axle_law],
                    axis=-1).reshape(system.n_axles, L.N_AXI)
-    motion = _motion_table(system)
+    if moving is not None and (len(moving) != batch or any(len(m.motions) != len(system.motions) for m in moving)):
+        raise ValueError("a batch's own motions: one system a sample, each with the model's number of motions")
+    motion = _motion_table([system] if moving is None else moving)
 
     _, p_dofs, p_shape = beam.deck_coupling(probes.x)
     wide = is_wide(beam)
@@ -145,7 +150,8 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
         exact_preconditioner=int(blocks.exact and settings.preconditioner == "sgs" and not modal),
         profile_kind=mode, grid_points=grid.shape[1], motion_segments=motion.shape[1],
         n_defects=len(system.defects.rail) + len(system.defects.flats), n_track_rows=counts[4],
-        track_channel=L.history_channels(*counts[:4])), L.INT_PARAMETERS, np.int32)
+        track_channel=L.history_channels(*counts[:4]),
+        motion_stride=0 if moving is None else len(system.motions)), L.INT_PARAMETERS, np.int32)
 
     vectors = {name: np.zeros((batch, n)) for name in L.VECTORS}
     axs = np.zeros((batch, system.n_axles, L.N_AXS), dtype=np.int32)
@@ -235,11 +241,11 @@ def _effect_arrays(beam, batch: int, effects: bool, probes: Probes) -> dict[str,
                 efree=beam.free.astype(float), wfe=np.zeros((batch, beam.n_dof)), emap=_effect_map(beam, probes))
 
 
-def _motion_table(system: CoupledSystem) -> np.ndarray:
-    """The motions' segments (n_motions, most segments, 4), a shorter motion padded with segments
-    that start at 1e300 s (never reached; finite, since fast math may assume no infinities)
-    repeating its last."""
-    tables = [m.table() for m in system.motions]
+def _motion_table(systems: Sequence[CoupledSystem]) -> np.ndarray:
+    """The motions' segments (n_motions × len(systems), most segments, 4), each system's motions
+    in turn, a shorter motion padded with segments that start at 1e300 s (never reached; finite,
+    since fast math may assume no infinities) repeating its last."""
+    tables = [m.table() for system in systems for m in system.motions]
     n = max(len(t) for t in tables)
     out = np.empty((len(tables), n, 4))
     for i, table in enumerate(tables):

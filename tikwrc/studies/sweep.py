@@ -1,4 +1,5 @@
-"""Speed sweeps: one run per speed, in parallel processes, into a resumable ``sweep.csv``.
+"""Speed sweeps: one run per speed, in parallel processes, neighbouring speeds together as the
+batch axis of one kernel, into a resumable ``sweep.csv``.
 
 Each speed runs the scenario until its last axle has left the bridge (a fixed
 ``solver.duration`` would not suit every speed). Rows are written as they finish, sorted by
@@ -14,7 +15,8 @@ import dataclasses
 import json
 import logging
 import math
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,6 +25,7 @@ import numpy as np
 from tikwrc.base.errors import DivergedError, TikwrcError
 from tikwrc.base.files import atomic_write_text
 from tikwrc.base.tables import numeric, read_rows, row_cells, write_table
+from tikwrc.config.frame_scenario import FrameScenario
 from tikwrc.models.standards import simply_supported_frequencies
 from tikwrc.output.outdir import output_folder
 from tikwrc.studies.batches import (
@@ -49,6 +52,9 @@ FRAME_COLUMNS = ("speed", "speed_ratio", "midspan_displacement_min", "midspan_di
                  "body_roll_max_abs", "body_lateral_max_abs", "steps")
 #: the scenario keys a sweep sets per row: not part of its identity
 PER_ROW_KEYS = ("speed", "solver.duration")
+#: speeds run together as one batch of the kernel (``tikwrc sweep --batch``): 1.71x one by one
+#: on 2 cores (scripts/bench_sweep.py)
+DEFAULT_BATCH = 4
 
 
 class SweepError(TikwrcError, ValueError):
@@ -131,32 +137,21 @@ def _sweep_overrides(overrides: tuple[str, ...], speed: float) -> list[str]:
     return kept + [f"speed={speed!r}"]
 
 
-def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch: str = "cpu",
-              scenario_digest: str | None = None) -> dict:
-    """One sweep row: run the scenario at ``speed`` (m/s), without a fixed duration.
+def _speed_scenario(scenario_path: str, overrides: tuple[str, ...], speed: float, scenario_digest: str | None):
+    """The 2D scenario at ``speed``, without a fixed duration; one changed since the sweep's
+    ``scenario_digest`` was taken is refused."""
+    from tikwrc.config.scenario import load_scenario
 
-    ``scenario_digest``: the sweep's resolved scenario; a file changed since is refused. Raises
-    KeyboardInterrupt if the run was interrupted (a partial crossing is not a row)."""
-    import dataclasses
-
-    from tikwrc import runtime
-    from tikwrc.config.frame_scenario import is_frame
-    from tikwrc.config.model import build
-    from tikwrc.config.scenario import load_scenario, load_scenario_data
-    from tikwrc.output.runner import run
-
-    if is_frame(load_scenario_data(scenario_path, _sweep_overrides(overrides, speed))[0]):
-        return _frame_row(scenario_path, _sweep_overrides(overrides, speed), speed, scenario_digest, arch)
-    runtime.init(arch)
     scenario = load_scenario(scenario_path, _sweep_overrides(overrides, speed))
     if scenario_digest is not None and digest(scenario_identity(scenario, PER_ROW_KEYS)) != scenario_digest:
         raise SweepError(f"{scenario_path}: the scenario changed while the sweep ran; its rows would mix two models")
-    scenario = dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, duration=None))
-    summary = run(build(scenario), arch=arch).summary
+    return dataclasses.replace(scenario, solver=dataclasses.replace(scenario.solver, duration=None))
+
+
+def _row(scenario_path: str, scenario, speed: float, summary: dict) -> dict:
+    """A 2D sweep row of the run at ``speed`` (m/s) that gave ``summary``."""
     if summary["diverged"]:
         raise DivergedError(f"{scenario_path}: at speed {speed:g} m/s the run diverged ({summary['divergence']})")
-    if summary["interrupted"]:
-        raise KeyboardInterrupt
     row = {key: summary[key] for key in BASE_COLUMNS if key in summary}
     row["speed"] = float(speed)
     row["speed_ratio"] = speed_ratio(scenario, float(speed))
@@ -164,6 +159,69 @@ def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch
         for key in SPAN_KEYS:
             row[f"span{span['span']}_{key}"] = span[key]
     return row
+
+
+def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch: str = "cpu",
+              scenario_digest: str | None = None) -> dict:
+    """One sweep row: run the scenario at ``speed`` (m/s), without a fixed duration.
+
+    ``scenario_digest``: the sweep's resolved scenario; a file changed since is refused. Raises
+    KeyboardInterrupt if the run was interrupted (a partial crossing is not a row)."""
+    from tikwrc import runtime
+    from tikwrc.config.frame_scenario import is_frame
+    from tikwrc.config.model import build
+    from tikwrc.config.scenario import load_scenario_data
+    from tikwrc.output.runner import run
+
+    if is_frame(load_scenario_data(scenario_path, _sweep_overrides(overrides, speed))[0]):
+        return _frame_row(scenario_path, _sweep_overrides(overrides, speed), speed, scenario_digest, arch)
+    runtime.init(arch)
+    scenario = _speed_scenario(scenario_path, overrides, speed, scenario_digest)
+    summary = run(build(scenario), arch=arch).summary
+    if summary["interrupted"]:
+        raise KeyboardInterrupt
+    return _row(scenario_path, scenario, speed, summary)
+
+
+def run_speeds(scenario_path: str, overrides: tuple[str, ...], speeds: Sequence[float], arch: str = "cpu",
+               scenario_digest: str | None = None, cpu_threads: int | None = None) -> tuple[list[dict | None], bool]:
+    """Sweep rows of several speeds run as one batch of the kernel, a thread a speed (see
+    :func:`tikwrc.output.runner.run_together`): the scenario's model is the same at every speed
+    but for its motion and step count. Returns the rows in the speeds' order and whether Ctrl-C
+    stopped the batch; a stopped batch has the rows of the speeds that had reached their end (the
+    faster ones first) and None for the others. A frame bridge's speeds run one by one (the 3D
+    kernel takes one crossing), and so do models the packing cannot batch (with a warning).
+    ``cpu_threads``: Taichi's threads, where this call initialises it."""
+    from tikwrc import runtime
+    from tikwrc.config.frame_scenario import is_frame
+    from tikwrc.config.model import build
+    from tikwrc.config.scenario import load_scenario_data
+    from tikwrc.output.runner import BatchError, run, run_together
+
+    rows: list[dict | None] = [None] * len(speeds)
+    if len(speeds) == 1 or is_frame(load_scenario_data(scenario_path, _sweep_overrides(overrides, speeds[0]))[0]):
+        for k, speed in enumerate(speeds):
+            try:
+                rows[k] = run_speed(scenario_path, overrides, speed, arch, scenario_digest)
+            except KeyboardInterrupt:
+                return rows, True
+        return rows, False
+    runtime.init(arch, cpu_threads)
+    scenarios = [_speed_scenario(scenario_path, overrides, speed, scenario_digest) for speed in speeds]
+    models = [build(scenario) for scenario in scenarios]
+    try:
+        results = run_together(models, arch=arch)
+    except BatchError as err:
+        _log.warning("%s; its speeds run one by one", err)
+        results = []
+        for model in models:
+            results.append(run(model, arch=arch))
+            if results[-1].summary["interrupted"]:
+                break
+    for k, (speed, scenario, result) in enumerate(zip(speeds, scenarios, results)):
+        if not result.summary["interrupted"]:
+            rows[k] = _row(scenario_path, scenario, speed, result.summary)
+    return rows, any(row is None for row in rows)
 
 
 @dataclass(frozen=True)
@@ -189,9 +247,12 @@ class SweepPlan:
                            "resolved": self.resolved}, indent=2) + "\n"
 
 
-def _run_task(task: tuple[int, str, tuple[str, ...], float, str, str]) -> tuple[int, dict]:
-    index, path, overrides, speed, arch, scenario_digest = task
-    return index, run_speed(path, overrides, speed, arch, scenario_digest)
+def _run_task(task: tuple[tuple[int, ...], str, tuple[str, ...], tuple[float, ...], str, str, int | None]
+              ) -> tuple[list[tuple[int, dict]], bool]:
+    """A batch of speeds: its rows by speed index, and whether Ctrl-C stopped it."""
+    indices, path, overrides, speeds, arch, scenario_digest, threads = task
+    rows, interrupted = run_speeds(path, overrides, speeds, arch, scenario_digest, threads)
+    return [(index, row) for index, row in zip(indices, rows) if row is not None], interrupted
 
 
 def _resumed_rows(plan: SweepPlan, csv_path: Path, plan_path: Path, header: tuple[str, ...]) -> dict[int, dict]:
@@ -233,28 +294,35 @@ def _check_swept_speed(scenario) -> None:
 
 def run_sweep(plan: SweepPlan, out_dir: Path, n_spans: int, workers: int = 1, resume: bool = False,
               arch: str = "cpu", progress: Callable[[int, int], None] | None = None,
-              scenario=None, header: tuple[str, ...] | None = None) -> tuple[dict[int, dict], bool]:
+              scenario=None, header: tuple[str, ...] | None = None,
+              batch: int = DEFAULT_BATCH) -> tuple[dict[int, dict], bool]:
     """Run every speed of ``plan`` not yet in ``out_dir/sweep.csv``; returns (rows, interrupted).
 
     ``scenario`` (the plan's scenario loaded, default: loaded here) gives the sweep its
     identity; ``header`` the table's columns (default :func:`columns` of ``n_spans``; a frame
-    bridge's: :func:`frame_columns`). Rows carried over by ``resume`` are kept as the text they
-    were written with; a finished sweep is not overwritten without ``resume``. The folder is
-    locked for the sweep.
+    bridge's: :func:`frame_columns`). ``batch`` speeds, neighbours in the plan, run together as
+    the batch axis of one kernel (see :func:`run_speeds`; a row is the same either way; a frame
+    bridge's one by one). Rows
+    carried over by ``resume`` are kept as the text they were written with; a finished sweep is
+    not overwritten without ``resume``. The folder is locked for the sweep.
     """
+    if batch < 1:
+        raise SweepError("--batch must be at least 1")
     if scenario is None:
         from tikwrc.config.scenario import load_scenario
 
         scenario = load_scenario(plan.scenario, plan.overrides)
     _check_swept_speed(scenario)
+    if isinstance(scenario, FrameScenario):
+        batch = 1  # the 3D kernel takes one crossing: its speeds are tasks of their own
     plan = dataclasses.replace(plan, resolved=scenario_identity(scenario, PER_ROW_KEYS))
     out_dir = Path(out_dir)
     with output_folder(out_dir):
-        return _run_sweep(plan, out_dir, header or columns(n_spans), workers, resume, arch, progress)
+        return _run_sweep(plan, out_dir, header or columns(n_spans), workers, resume, arch, progress, batch)
 
 
 def _run_sweep(plan: SweepPlan, out_dir: Path, header: tuple[str, ...], workers: int, resume: bool, arch: str,
-               progress: Callable[[int, int], None] | None) -> tuple[dict[int, dict], bool]:
+               progress: Callable[[int, int], None] | None, batch: int) -> tuple[dict[int, dict], bool]:
     csv_path, plan_path = out_dir / "sweep.csv", out_dir / "sweep.json"
     rows: dict[int, dict] = {}
     if resume and csv_path.exists():
@@ -274,13 +342,23 @@ def _run_sweep(plan: SweepPlan, out_dir: Path, header: tuple[str, ...], workers:
 
     if progress is not None:
         progress(len(rows), total)
-    tasks = [(i, plan.scenario, plan.overrides, plan.speeds[i], arch, digest(plan.resolved)) for i in todo]
+    def keep_all(found: list[tuple[int, dict]], interrupted: bool) -> None:
+        for index, row in found:
+            keep(index, row)
+        if interrupted:
+            raise KeyboardInterrupt
+
+    # each local process gets its share of the cores (a batch's speeds are its threads)
+    threads = None if workers <= 1 or len(todo) <= batch else max(1, (os.cpu_count() or 1) // workers)
+    groups = [tuple(todo[i:i + batch]) for i in range(0, len(todo), batch)]
+    tasks = [(group, plan.scenario, plan.overrides, tuple(plan.speeds[i] for i in group), arch, digest(plan.resolved),
+              threads) for group in groups]
     try:
         if workers <= 1 or len(tasks) <= 1:
             for task in tasks:
-                keep(*_run_task(task))
+                keep_all(*_run_task(task))
         else:
-            run_in_pool(_run_task, tasks, workers, lambda task, result: keep(*result), what="speed")
+            run_in_pool(_run_task, tasks, workers, lambda task, result: keep_all(*result), what="speed")
     except KeyboardInterrupt:
         return rows, True
     return rows, False
