@@ -37,39 +37,45 @@ WORKER_CHECKS = """
     from tikwrc.output.results import history_figures
     from tikwrc.output.runner import run
 
-    out = Path(sys.argv[1])
-    # the direct solver: no Taichi in this process, as in the command before its ti.init
-    result = run(build(load_scenario("scenarios/defects_two_mass.toml", ["solver.dt=0.002"])), solver="direct")
-    names = history_figures(result)
-    report = {"names": [n.split(":")[1] for n in names], "matplotlib_here": None}
-    worker = plot_worker.PlotWorker()
-    by_worker = worker.draw(names, result, out / "worker")
-    report["matplotlib_here"] = "matplotlib" in sys.modules
-    by_here = plot_worker.draw_here(names, result, out / "here")
-    report["same_files"] = [p.name for p in by_worker] == [p.name for p in by_here]
-    report["same_bytes"] = all(a.read_bytes() == b.read_bytes() for a, b in zip(by_worker, by_here))
-    (out / "a file").write_text("")
-    for key, draw in (("error", worker.draw), ("error_here", lambda *a: plot_worker.draw_here(*a))):
-        try:
-            draw(names, result, out / "a file" / "folder")
-        except OSError as err:
-            report[key] = type(err).__name__
-    report["worker_alive_after_error"] = worker._process.is_alive()
-    worker._process.kill()
-    worker._process.join()
-    report["after_death"] = [p.name for p in worker.draw(names, result, out / "fallback")]
-    worker.close()
-    spool = np.memmap(out / "spool", dtype=float, mode="w+", shape=(4,))
-    report["memmap_sent"] = plot_worker._array_bytes((spool,)) <= plot_worker.MAX_SENT_BYTES
-    report["small_sent"] = plot_worker._array_bytes((result,)) <= plot_worker.MAX_SENT_BYTES
-    print(json.dumps(report))
+    if __name__ == "__main__":  # (a spawned worker imports this script again)
+        out = Path(sys.argv[1])
+        # the direct solver: no Taichi in this process, as in the command before its ti.init
+        result = run(build(load_scenario("scenarios/defects_two_mass.toml", ["solver.dt=0.002"])), solver="direct")
+        names = history_figures(result)
+        report = {"names": [n.split(":")[1] for n in names], "matplotlib_here": None}
+        worker = plot_worker.PlotWorker()
+        by_worker = worker.draw(names, result, out / "worker")
+        report["matplotlib_here"] = "matplotlib" in sys.modules
+        by_here = plot_worker.draw_here(names, result, out / "here")
+        report["same_files"] = [p.name for p in by_worker] == [p.name for p in by_here]
+        report["same_bytes"] = all(a.read_bytes() == b.read_bytes() for a, b in zip(by_worker, by_here))
+        (out / "a file").write_text("")
+        for key, draw in (("error", worker.draw), ("error_here", lambda *a: plot_worker.draw_here(*a))):
+            try:
+                draw(names, result, out / "a file" / "folder")
+            except OSError as err:
+                report[key] = type(err).__name__
+        report["worker_alive_after_error"] = worker._process.is_alive()
+        worker._process.kill()
+        worker._process.join()
+        report["after_death"] = [p.name for p in worker.draw(names, result, out / "fallback")]
+        worker.close()
+        plot_worker.FORKS = False  # as on macOS and Windows: a spawned worker, figures one by one
+        spawned = plot_worker.PlotWorker()
+        report["spawned_same_bytes"] = all(a.read_bytes() == b.read_bytes() for a, b in
+                                           zip(spawned.draw(names, result, out / "spawned"), by_here))
+        spawned.close()
+        spool = np.memmap(out / "spool", dtype=float, mode="w+", shape=(4,))
+        report["memmap_sent"] = plot_worker._array_bytes((spool,)) <= plot_worker.MAX_SENT_BYTES
+        report["small_sent"] = plot_worker._array_bytes((result,)) <= plot_worker.MAX_SENT_BYTES
+        print(json.dumps(report))
 """
 
 
 def test_the_worker_draws_what_this_process_would_and_falls_back_when_it_cannot(tmp_path):
     import json
 
-    for folder in ("worker", "here", "fallback"):
+    for folder in ("worker", "here", "fallback", "spawned"):
         (tmp_path / folder).mkdir()
     done = _python(tmp_path, WORKER_CHECKS, str(tmp_path))
     assert done.returncode == 0, done.stderr[-3000:]
@@ -81,6 +87,7 @@ def test_the_worker_draws_what_this_process_would_and_falls_back_when_it_cannot(
     assert report["error"] == report["error_here"] == "NotADirectoryError" and report["worker_alive_after_error"]
     assert report["after_death"] == ["midspan.png", "wheels.png", "contact_along.png"]
     assert report["memmap_sent"] is False and report["small_sent"] is True
+    assert report["spawned_same_bytes"]
 
 
 def test_the_worker_ends_with_its_parent(tmp_path):

@@ -24,6 +24,7 @@ import multiprocessing.connection
 import os
 import pickle
 import signal
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,11 @@ import numpy as np
 MAX_SENT_BYTES = 64 << 20
 #: how long the worker may take to end once told to (seconds), before it is terminated
 CLOSE_SECONDS = 5.0
+#: whether the worker is forked, and forks its figures: on Linux. macOS's system libraries
+#: (Accelerate's BLAS, the Objective-C runtime) are not safe in a forked child, and Windows has
+#: no fork: there the worker is spawned (it imports numpy and tikwrc again, so it is ready later)
+#: and draws its figures one by one
+FORKS = sys.platform.startswith("linux")
 
 
 def _array_bytes(value: Any, depth: int = 0) -> int:
@@ -79,9 +85,9 @@ def draw_here(names: list[str], *args: Any) -> list[Path]:
 
 
 def _draw_side_by_side(names: list[str], args: tuple) -> list[Path]:
-    """``names`` drawn at once, each beyond the first by a forked process (one by one where this
-    system cannot fork); the files in the order of ``names``. The first error raised, raised."""
-    if len(names) < 2 or not hasattr(os, "fork"):
+    """``names`` drawn at once, each beyond the first by a forked process (one by one where
+    :data:`FORKS` is false); the files in the order of ``names``. The first error raised, raised."""
+    if len(names) < 2 or not FORKS:
         return draw_here(names, *args)
     children = []
     for name in names[1:]:
@@ -154,8 +160,7 @@ class PlotWorker:
     """A process that has imported matplotlib and draws on request (see the module's text)."""
 
     def __init__(self) -> None:
-        methods = multiprocessing.get_all_start_methods()
-        context: Any = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        context: Any = multiprocessing.get_context("fork" if FORKS else "spawn")
         self._connection, theirs = context.Pipe()
         self._process: Any = context.Process(target=_serve, args=(theirs,), daemon=True, name="tikwrc-plots")
         self._process.start()
