@@ -49,6 +49,8 @@ WORKER_CHECKS = """
         by_here = plot_worker.draw_here(names, result, out / "here")
         report["same_files"] = [p.name for p in by_worker] == [p.name for p in by_here]
         report["same_bytes"] = all(a.read_bytes() == b.read_bytes() for a, b in zip(by_worker, by_here))
+        waiting = worker.submit(names, result, out / "submitted")  # drawn while this process goes on
+        report["submitted_same_bytes"] = all(a.read_bytes() == b.read_bytes() for a, b in zip(waiting(), by_here))
         (out / "a file").write_text("")
         for key, draw in (("error", worker.draw), ("error_here", lambda *a: plot_worker.draw_here(*a))):
             try:
@@ -75,7 +77,7 @@ WORKER_CHECKS = """
 def test_the_worker_draws_what_this_process_would_and_falls_back_when_it_cannot(tmp_path):
     import json
 
-    for folder in ("worker", "here", "fallback", "spawned"):
+    for folder in ("worker", "here", "submitted", "fallback", "spawned"):
         (tmp_path / folder).mkdir()
     done = _python(tmp_path, WORKER_CHECKS, str(tmp_path))
     assert done.returncode == 0, done.stderr[-3000:]
@@ -83,7 +85,7 @@ def test_the_worker_draws_what_this_process_would_and_falls_back_when_it_cannot(
     # the defects scenario records wheels over rail defects: three figures, drawn side by side
     assert report["names"] == ["plot_midspan", "plot_wheels", "plot_contact_along"]
     assert report["matplotlib_here"] is False  # the worker imported it, this process did not
-    assert report["same_files"] and report["same_bytes"]
+    assert report["same_files"] and report["same_bytes"] and report["submitted_same_bytes"]
     assert report["error"] == report["error_here"] == "NotADirectoryError" and report["worker_alive_after_error"]
     assert report["after_death"] == ["midspan.png", "wheels.png", "contact_along.png"]
     assert report["memmap_sent"] is False and report["small_sent"] is True

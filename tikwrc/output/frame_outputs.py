@@ -19,7 +19,7 @@ import numpy as np
 from tikwrc.base.tables import write_columns
 from tikwrc.config.frame_model import FrameModel
 from tikwrc.output.outdir import output_folder
-from tikwrc.output.plot_worker import PlotWorker, draw
+from tikwrc.output.plot_worker import PlotWorker, submit
 from tikwrc.output.results import write_summary
 from tikwrc.solve.frame_direct import FrameHistory, simulate_frame_direct
 from tikwrc.solve.frame_kernels import KernelSetup, PcgSettings, simulate_frame_kernels
@@ -229,13 +229,15 @@ def run_frame_into(model: FrameModel, out_dir: Path, plots: bool = True,
     with output_folder(out_dir):
         result = run_frame(model)
         written = [out_dir / "summary.json", out_dir / "history.csv"]
+        # a worker draws while the table is written
+        figures = submit(plotter, ["tikwrc.output.frame_outputs:plot_frame_history"], model, result.history,
+                         out_dir) if plots else None
         names, columns = history_columns(model, result.history)
         steps = len(result.history.t)
         rows = np.unique(np.concatenate([np.arange(0, steps, model.scenario.output.every), [steps - 1]]))
         write_columns(written[1], names, columns, rows=rows)
-        if plots:
-            written += draw(plotter, ["tikwrc.output.frame_outputs:plot_frame_history"], model, result.history,
-                            out_dir)
+        if figures is not None:
+            written += figures()
         write_summary(result.summary, written[0])
     return result, written
 

@@ -4,7 +4,8 @@ kernel, instead of after the run.
 
 - The worker takes one job at a time: plotting functions by their names (``module:function``,
   so that naming them imports nothing here) and their arguments, pickled. It draws the figures
-  side by side, each beyond the first in a process forked from it (0.13 s a figure).
+  side by side, each beyond the first in a process forked from it (0.13 s a figure), while the
+  command writes its other files.
 - It ignores Ctrl-C (the command writes what it finished, plots included) and ends with its
   parent however that ends.
 - It is started only where Taichi is not yet running: the command line's ``run``, before its
@@ -25,7 +26,7 @@ import os
 import pickle
 import signal
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -169,21 +170,35 @@ class PlotWorker:
     def draw(self, names: list[str], *args: Any) -> list[Path]:
         """The plotting functions ``names`` (``module:function``) called with ``args`` by the
         worker (in this process where it cannot); their files."""
+        return self.submit(names, *args)()
+
+    def submit(self, names: list[str], *args: Any) -> Callable[[], list[Path]]:
+        """Start drawing ``names`` with ``args`` in the worker, and return what waits for their
+        files (which draws them in this process, then, where the worker cannot): the command
+        writes its other files meanwhile."""
         if self._process is None or _array_bytes(args) > MAX_SENT_BYTES:
-            return draw_here(names, *args)
+            return lambda: draw_here(names, *args)
         try:
             job = pickle.dumps((names, args), protocol=pickle.HIGHEST_PROTOCOL)
         except Exception:  # noqa: BLE001 (something in the arguments that does not pickle: drawn here)
-            return draw_here(names, *args)
+            return lambda: draw_here(names, *args)
         try:
             self._connection.send_bytes(job)
-            status, value = self._connection.recv()
-        except (EOFError, OSError):  # the worker died: draw here
+        except OSError:  # the worker died: drawn here
             self.close()
-            return draw_here(names, *args)
-        if status == "failed":
-            raise value
-        return value
+            return lambda: draw_here(names, *args)
+
+        def files() -> list[Path]:
+            try:
+                status, value = self._connection.recv()
+            except (EOFError, OSError):  # the worker died: draw here
+                self.close()
+                return draw_here(names, *args)
+            if status == "failed":
+                raise value
+            return value
+
+        return files
 
     def close(self) -> None:
         """Tell the worker to end and wait for it (terminated after :data:`CLOSE_SECONDS`)."""
@@ -199,9 +214,9 @@ class PlotWorker:
         self._process = None
 
 
-def draw(worker: PlotWorker | None, names: list[str], *args: Any) -> list[Path]:
-    """The plotting functions ``names`` drawn by ``worker``, or here without one."""
-    return draw_here(names, *args) if worker is None else worker.draw(names, *args)
+def submit(worker: PlotWorker | None, names: list[str], *args: Any) -> Callable[[], list[Path]]:
+    """:meth:`PlotWorker.submit` to ``worker``; without one, what draws them here when called."""
+    return (lambda: draw_here(names, *args)) if worker is None else worker.submit(names, *args)
 
 
 @contextlib.contextmanager

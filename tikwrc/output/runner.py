@@ -16,7 +16,7 @@ from tikwrc.base.registry import LINEAR_SOLVERS
 from tikwrc.base.threads import pinned
 from tikwrc.config.model import Model
 from tikwrc.models.settings import ProgressCallback
-from tikwrc.output.plot_worker import PlotWorker, draw
+from tikwrc.output.plot_worker import PlotWorker, submit
 from tikwrc.output.results import (
     Result,
     history_figures,
@@ -165,15 +165,17 @@ def write_outputs(result: Result, out_dir: Path, plots: bool = True, plotter: Pl
         out_dir.mkdir(parents=True, exist_ok=True)
         started = time.perf_counter()
         write_summary(result.summary, written[0])  # the smallest first: it survives a disk that fills
+        # a worker draws while the tables are written; without one, the plots follow them
+        figures = submit(plotter, history_figures(result), result, out_dir) if plots else None
         write_history_csv(result.history, written[1], result.model.scenario.output.every)
         if result.history.load_effects is not None and result.model.scenario.output.envelopes:
             written.append(out_dir / "envelopes.csv")
             write_envelopes_csv(result, written[-1])
         result.timings["files"] = time.perf_counter() - started
-        if plots:
+        if figures is not None:
             started = time.perf_counter()
-            written += draw(plotter, history_figures(result), result, out_dir)
-            result.timings["plots"] = time.perf_counter() - started
+            written += figures()
+            result.timings["plots"] = time.perf_counter() - started  # the wait for a worker's
     except OSError as err:
         kept = [p.name for p in written if p.exists()]
         raise OutputError(f"{out_dir}: writing the outputs failed ({err.strerror or err}); "
