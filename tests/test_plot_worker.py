@@ -44,7 +44,7 @@ WORKER_CHECKS = """
         names = history_figures(result)
         report = {"names": [n.split(":")[1] for n in names], "matplotlib_here": None}
         worker = plot_worker.PlotWorker()
-        by_worker = worker.draw(names, result, out / "worker")
+        by_worker = worker.submit(names, result, out / "worker")()
         report["matplotlib_here"] = "matplotlib" in sys.modules
         by_here = plot_worker.draw_here(names, result, out / "here")
         report["same_files"] = [p.name for p in by_worker] == [p.name for p in by_here]
@@ -52,7 +52,7 @@ WORKER_CHECKS = """
         waiting = worker.submit(names, result, out / "submitted")  # drawn while this process goes on
         report["submitted_same_bytes"] = all(a.read_bytes() == b.read_bytes() for a, b in zip(waiting(), by_here))
         (out / "a file").write_text("")
-        for key, draw in (("error", worker.draw), ("error_here", lambda *a: plot_worker.draw_here(*a))):
+        for key, draw in (("error", lambda *a: worker.submit(*a)()), ("error_here", plot_worker.draw_here)):
             try:
                 draw(names, result, out / "a file" / "folder")
             except OSError as err:
@@ -60,12 +60,12 @@ WORKER_CHECKS = """
         report["worker_alive_after_error"] = worker._process.is_alive()
         worker._process.kill()
         worker._process.join()
-        report["after_death"] = [p.name for p in worker.draw(names, result, out / "fallback")]
+        report["after_death"] = [p.name for p in worker.submit(names, result, out / "fallback")()]
         worker.close()
         plot_worker.FORKS = False  # as on macOS and Windows: a spawned worker, figures one by one
         spawned = plot_worker.PlotWorker()
         report["spawned_same_bytes"] = all(a.read_bytes() == b.read_bytes() for a, b in
-                                           zip(spawned.draw(names, result, out / "spawned"), by_here))
+                                           zip(spawned.submit(names, result, out / "spawned")(), by_here))
         spawned.close()
         spool = np.memmap(out / "spool", dtype=float, mode="w+", shape=(4,))
         report["memmap_sent"] = plot_worker._array_bytes((spool,)) <= plot_worker.MAX_SENT_BYTES

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import importlib
 import multiprocessing
 import multiprocessing.connection
@@ -153,7 +154,7 @@ def _serve(connection: multiprocessing.connection.Connection) -> None:
         names, args = job
         try:
             connection.send(_outcome(names, args, _draw_side_by_side))
-        except (OSError, pickle.PicklingError):
+        except Exception:  # noqa: BLE001 (the parent gone, or an error that does not pickle: it draws again)
             return
 
 
@@ -167,33 +168,29 @@ class PlotWorker:
         self._process.start()
         theirs.close()
 
-    def draw(self, names: list[str], *args: Any) -> list[Path]:
-        """The plotting functions ``names`` (``module:function``) called with ``args`` by the
-        worker (in this process where it cannot); their files."""
-        return self.submit(names, *args)()
-
     def submit(self, names: list[str], *args: Any) -> Callable[[], list[Path]]:
-        """Start drawing ``names`` with ``args`` in the worker, and return what waits for their
-        files (which draws them in this process, then, where the worker cannot): the command
-        writes its other files meanwhile."""
+        """Start drawing the plotting functions ``names`` (``module:function``) with ``args`` in
+        the worker, and return what waits for their files (which draws them in this process,
+        then, where the worker cannot): the command writes its other files meanwhile."""
+        here = functools.partial(draw_here, names, *args)
         if self._process is None or _array_bytes(args) > MAX_SENT_BYTES:
-            return lambda: draw_here(names, *args)
+            return here
         try:
             job = pickle.dumps((names, args), protocol=pickle.HIGHEST_PROTOCOL)
         except Exception:  # noqa: BLE001 (something in the arguments that does not pickle: drawn here)
-            return lambda: draw_here(names, *args)
+            return here
         try:
             self._connection.send_bytes(job)
         except OSError:  # the worker died: drawn here
             self.close()
-            return lambda: draw_here(names, *args)
+            return here
 
         def files() -> list[Path]:
             try:
                 status, value = self._connection.recv()
             except (EOFError, OSError):  # the worker died: draw here
                 self.close()
-                return draw_here(names, *args)
+                return here()
             if status == "failed":
                 raise value
             return value
@@ -216,7 +213,7 @@ class PlotWorker:
 
 def submit(worker: PlotWorker | None, names: list[str], *args: Any) -> Callable[[], list[Path]]:
     """:meth:`PlotWorker.submit` to ``worker``; without one, what draws them here when called."""
-    return (lambda: draw_here(names, *args)) if worker is None else worker.submit(names, *args)
+    return functools.partial(draw_here, names, *args) if worker is None else worker.submit(names, *args)
 
 
 @contextlib.contextmanager
