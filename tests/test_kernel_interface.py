@@ -13,7 +13,7 @@ from tikwrc.models.statics import initial_state
 from tikwrc.solve.packing import build_arrays
 from tikwrc.solve.recording import History, default_probes
 
-SCALARS = ["step0", "n_steps", "spread", "scheme", "modal", "effects", "linearised", "defects", "wide"]
+SCALARS = ["step0", "n_steps", "spread", "scheme", "modal", "effects", "linearised", "defects", "wide", "chained"]
 
 
 def test_the_kernel_signature_is_the_layouts_roles_then_its_scalars():

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from helpers import EI41, L41, MIXED, SINE, TWO_MASS, model_of, observed_order, scenario_table
+from helpers import EI41, L41, MIXED, SINE, TWO_MASS, model_of, observed_order, scenario_table, train_over_three_spans
 
 from tikwrc.config.model import Model
 from tikwrc.models.reference import static_midspan_deflection
@@ -165,16 +165,10 @@ def test_multi_span_chain_reports_every_span():
 
 
 def _train_partly_on_the_bridge(dt: float) -> Model:
-    """A locomotive and two wagons (bogies: their wheels coupled through the sprung bodies)
-    over three continuous 25 m spans on random rail, run until the train stands inside the
-    bridge: rows before its last wheel and after its first are refactorised in part."""
-    table = scenario_table([], speed=30.0, dt=dt, duration=2.2,
-                           bridge=dict(spans=[25.0] * 3, continuous=True, E=3.5e10, I=4.2, mass_per_length=15000.0,
-                                       elements_per_span=40, damping_ratio=0.01),
-                           train=dict(name="freight", wagons=2, position=-1.0), track=dict(approach=50.0),
-                           irregularity=dict(kind="psd", psd="fra-5", seed=3),
-                           output=dict(probes=[12.5, 37.5], wheels=[0, 5]))
-    return model_of(table)
+    """The train over three spans, run until it stands inside the bridge: rows before its last
+    wheel and after its first are refactorised in part. With the iterated split (block
+    Gauss–Seidel), whose iterations these tests count (test_chain: the exact chain's)."""
+    return train_over_three_spans(dt, preconditioner="sgs")
 
 
 @pytest.fixture(scope="module")
@@ -226,7 +220,7 @@ def test_the_band_refactorised_in_part_is_the_full_factorisation(train_partly_on
     arrays = build_arrays(system, m.settings, m.probes, [system.profile], [initial_state(system)], chunk=steps)
     device = KernelArrays(arrays, "x64")
     advance(**pack_arguments(device.arrays), step0=0, n_steps=steps, spread=False, scheme=NEWMARK, modal=False,
-            effects=False, linearised=False, defects=False, wide=0)
+            effects=False, linearised=False, defects=False, wide=0, chained=False)
     nb = system.n_beam
     axs, axw, axf, axi = device.read("axs")[0], device.read("axw")[0], device.read("axf"), device.read("axi")
     on_bridge = (axi[:, L.AXI_DOF] >= 0) & (axs[:, L.AXS_STATUS] == 1) & (axs[:, L.AXS_ELEM] >= 0)

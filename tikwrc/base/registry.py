@@ -152,8 +152,11 @@ LINEAR_SOLVERS = _choices("linear solver", "cg",
                           Choice("cg", "the Taichi kernels' preconditioned conjugate gradients"),
                           Choice("direct", "scipy's sparse LU of every contact pass (the reference)"))
 #: the kernel's preconditioner codes (the kernels compare ipar's entry with them)
-PRECOND_SGS, PRECOND_JACOBI = 0, 1
-PRECONDITIONERS = _choices("preconditioner", "sgs",
+PRECOND_SGS, PRECOND_JACOBI, PRECOND_CHAIN = 0, 1, 2
+PRECONDITIONERS = _choices("preconditioner", "chain",
+                           Choice("chain", "the step's exact LDLᵀ, each vehicle's sprung bodies eliminated along "
+                                  "the bridge with its rows (one iteration; sgs where the train does not have "
+                                  "that shape or the bridge is modal or has a track)", PRECOND_CHAIN),
                            Choice("sgs", "banded LDLᵀ of the bridge with the wheels' Schur terms", PRECOND_SGS),
                            Choice("jacobi", "the diagonal", PRECOND_JACOBI))
 BACKENDS = _choices("arch", "cpu",

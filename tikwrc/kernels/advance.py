@@ -32,16 +32,16 @@ ModelPack, VehiclesPack, AxlesPack, RailPack, StatePack, WorkPack, HistoryPack =
 
 #: the kernel functions' namespace ``S``: every array by name, and ``modal`` (compile time: a
 #: modal bridge)
-Arrays = namedtuple("Arrays", ARRAY_NAMES + ("modal", "effects", "linearised", "defects", "wide"))  # type: ignore[misc]
+Arrays = namedtuple("Arrays", ARRAY_NAMES + ("modal", "effects", "linearised", "defects", "wide", "chained"))  # type: ignore[misc]
 #: where ``ipar`` holds the batch's samples (the state's first extent)
 SAMPLES = dims_entry(ARGUMENTS, SHAPES, "u", 0)
 
 
-def namespace(packs, modal, effects, linearised, defects, wide) -> Arrays:
+def namespace(packs, modal, effects, linearised, defects, wide, chained=False) -> Arrays:
     """The kernel functions' ``S`` from the argument packs (called at compile time, inside the
     samples' loop: :func:`tikwrc.kernels.packs.pack_members`)."""
     return Arrays(modal=modal, effects=effects, linearised=linearised, defects=defects,  # type: ignore[call-arg]
-                  wide=wide, **pack_members(packs, ARGUMENTS, SHAPES))
+                  wide=wide, chained=chained, **pack_members(packs, ARGUMENTS, SHAPES))
 
 
 @ti.func
@@ -61,7 +61,7 @@ def step(S: ti.template(), b, s, step_index, scheme: ti.template()):
 def advance(model: ModelPack, vehicles: VehiclesPack, axles: AxlesPack, rail: RailPack, state: StatePack,
             work: WorkPack, history: HistoryPack, step0: ti.i32, n_steps: ti.i32,
             spread: ti.template(), scheme: ti.template(), modal: ti.template(), effects: ti.template(),
-            linearised: ti.template(), defects: ti.template(), wide: ti.template()):
+            linearised: ti.template(), defects: ti.template(), wide: ti.template(), chained: ti.template()):
     """Advance every sample by ``n_steps`` steps of ``scheme`` (its code in :data:`tikwrc.base.registry.SCHEMES`), the
     first ending at ``(step0 + 1) dt``. The arrays come in one argument pack per role of
     :data:`tikwrc.kernels.layout.ARGUMENTS` (:data:`PACKS`), in that order, each array flat, its
@@ -77,19 +77,21 @@ def advance(model: ModelPack, vehicles: VehiclesPack, axles: AxlesPack, rail: Ra
     ``linearised`` the contact laws' linearisation each step (a Hertz law or a contact damper;
     without, every spring is kH and only the linear law's code is compiled), ``defects`` the
     local rail defects and wheel flats, ``wide`` (a half-bandwidth, or 0) the banded operations of
-    that half-bandwidth (:mod:`tikwrc.kernels.band`: a track under the wheels; 0: the beam's).
+    that half-bandwidth (:mod:`tikwrc.kernels.band`: a track under the wheels; 0: the beam's),
+    ``chained`` the exact solve of the elimination chain (:mod:`tikwrc.kernels.chain`) in place of
+    the iterated preconditioner.
     """
     if ti.static(spread):
         for b, j in ti.ndrange(model.ipar[SAMPLES], SAMPLE_STRIDE):  # type: ignore[attr-defined]
             if j == 0:
                 S = ti.static(namespace((model, vehicles, axles, rail, state, work, history), modal, effects,
-                                        linearised, defects, wide))
+                                        linearised, defects, wide, chained))
                 for s in range(n_steps):
                     step(S, b, s, step0 + s, scheme)
     else:
         for b in range(model.ipar[SAMPLES]):  # type: ignore[attr-defined]
             S = ti.static(namespace((model, vehicles, axles, rail, state, work, history), modal, effects,
-                                    linearised, defects, wide))
+                                    linearised, defects, wide, chained))
             for s in range(n_steps):
                 step(S, b, s, step0 + s, scheme)
 

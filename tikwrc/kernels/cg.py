@@ -30,6 +30,7 @@ from tikwrc.kernels.band import (
     wide_forward,
     wide_product,
 )
+from tikwrc.kernels.chain import chain_solve, narrow_clear_rows, narrow_wheel_terms
 from tikwrc.kernels.contact import add_contact_operator, rail_under, scatter_under, spring_stiffness
 from tikwrc.kernels.layout import (
     AXI_DOF,
@@ -192,28 +193,23 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
     hi = -1
     # the wheels' terms go into ``delta``, zero but at the rows they touch (reset below), so the
     # factorisation reads the constant band and the delta instead of a full copy of the band
-    for w in range(S.ipar[IPAR_NAX]):
-        e = S.axs[b, w, AXS_ELEM]
-        if S.axi[w, AXI_DOF] >= 0 and S.axs[b, w, AXS_STATUS] == 1 and e >= 0:
-            kh = spring_stiffness(S, b, w)
-            weight = kh - kh * kh / S.axw[b, w, AXW_PIVOT]
-            if ti.static(S.modal):  # the diagonal of weight φφᵀ: the modal block is diagonal
-                lo = 0
-                hi = nb - 1
-                for j in range(nb):
-                    S.delta[b, j, 0] = S.delta[b, j, 0] + weight * S.psi[b, w, j] * S.psi[b, w, j]
-            elif ti.static(S.wide):
-                first, last = wide_add_pair(S, b, w, e, weight, S.delta)
-                lo = ti.min(lo, first)
-                hi = ti.max(hi, last)
-            else:
-                d = S.edof[e, 0]
-                lo = ti.min(lo, d)
-                hi = ti.max(hi, d + 3)
-                for p in ti.static(range(4)):
-                    for q in ti.static(range(p + 1)):
-                        term = weight * S.axw[b, w, p] * S.axw[b, w, q]
-                        S.delta[b, d + p, p - q] = S.delta[b, d + p, p - q] + term
+    if ti.static(not S.modal and not S.wide):
+        lo, hi = narrow_wheel_terms(S, b)
+    else:
+        for w in range(S.ipar[IPAR_NAX]):
+            e = S.axs[b, w, AXS_ELEM]
+            if S.axi[w, AXI_DOF] >= 0 and S.axs[b, w, AXS_STATUS] == 1 and e >= 0:
+                kh = spring_stiffness(S, b, w)
+                weight = kh - kh * kh / S.axw[b, w, AXW_PIVOT]
+                if ti.static(S.modal):  # the diagonal of weight φφᵀ: the modal block is diagonal
+                    lo = 0
+                    hi = nb - 1
+                    for j in range(nb):
+                        S.delta[b, j, 0] = S.delta[b, j, 0] + weight * S.psi[b, w, j] * S.psi[b, w, j]
+                else:
+                    first, last = wide_add_pair(S, b, w, e, weight, S.delta)
+                    lo = ti.min(lo, first)
+                    hi = ti.max(hi, last)
     start, settled_after = refactorised_rows(S, b, lo, hi)
     if ti.static(S.wide):
         wide_factor_and_forward(S, b, rhs, S.delta, start, settled_after)
@@ -229,10 +225,7 @@ def factor_and_forward(S: ti.template(), b, rhs: ti.template()):
                 if ti.static(S.wide):
                     wide_clear_rows(S, b, e, S.delta)
                 else:
-                    d = S.edof[e, 0]
-                    for p in ti.static(range(4)):
-                        for k in ti.static(range(4)):
-                            S.delta[b, d + p, k] = 0.0
+                    narrow_clear_rows(S, b, e, False)
 
 
 @ti.func
@@ -472,8 +465,21 @@ def pcg(S: ti.template(), b, increment2, total2):
     on, the new iterate's error is estimated from the contraction just observed,
     ``‖z_k‖ ‖z_k‖/‖z_{k−1}‖``, and the check's preconditioner application skipped when that
     estimate passes (block Gauss–Seidel only, whose contraction is steady). When nothing couples
-    two wheels, P is K̂⁻¹ and one iteration is the direct solution.
+    two wheels, P is K̂⁻¹ and one iteration is the direct solution; with the elimination chain
+    (``S.chained``) the step is that direct solution, whatever couples the wheels.
     """
+    iterations = 1
+    converged = 1
+    if ti.static(S.chained):  # the direct solve (tikwrc.kernels.chain): one iteration, exact
+        chain_solve(S, b)
+    else:
+        iterations, converged = iterate(S, b, increment2, total2)
+    return iterations, converged
+
+
+@ti.func
+def iterate(S: ti.template(), b, increment2, total2):
+    """:func:`pcg`'s iterations (the block Gauss–Seidel or Jacobi preconditioner)."""
     exact = S.ipar[IPAR_EXACT_PRECOND] == 1
     estimate = S.ipar[IPAR_PRECOND] == PRECOND_SGS
     iterations = 0

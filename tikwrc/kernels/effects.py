@@ -64,8 +64,8 @@ def load_effects(S: ti.template(), b, s, t):
                     stiff[q] -= shape * modal_force / S.bkm[BAND_K, j, 0]
                     inert[q] += shape * modal_force
         else:
-            alpha = S.ralpha[d]
-            beta = S.rbeta[d]
+            alpha = S.rayleigh[d, 0]
+            beta = S.rayleigh[d, 1]
             for q in ti.static(range(4)):
                 stiff[q] = S.u[b, d + q] + beta * S.v[b, d + q]
                 inert[q] = S.a[b, d + q] + alpha * S.v[b, d + q]
@@ -73,7 +73,7 @@ def load_effects(S: ti.template(), b, s, t):
         for p in ti.static(range(4)):
             total = -S.eload[b, e, p]
             for q in ti.static(range(4)):
-                total += S.ek[e, p, q] * stiff[q] + S.em[e, p, q] * inert[q]
+                total += S.emat[0, e, p, q] * stiff[q] + S.emat[1, e, p, q] * inert[q]
             ends[p] = total
         moment_left, moment_right = -ends[1], ends[3]
         shear_left, shear_right = ends[0], -ends[2]

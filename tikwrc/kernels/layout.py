@@ -24,12 +24,13 @@ VV_KHAT, VV_K, VV_M, VV_C = 0, 1, 2, 3
 # N/m^1.5), moving force, the wheel's diagonal of the vehicle's K̂, the Schur term its sprung
 # bodies give back, the static axle load on a rigid level rail (N), the direction of travel
 # (+1 or −1) and the contact damper (N·s/m); the wheel's DOF, whether it is massless, its motion
-# (a row of ``motion``) and its contact law (tikwrc.base.registry.CONTACT_LAWS' codes). A row
+# (a row of ``motion``), its contact law (tikwrc.base.registry.CONTACT_LAWS' codes) and the
+# elimination chain's group its wheel couples to (−1: none). A row
 # of eight doubles is one cache line: the per-axle loops stream these rows.
 AXF_X0, AXF_KH, AXF_FORCE, AXF_KHAT, AXF_SCHUR, AXF_STATIC, AXF_DIRECTION, AXF_DAMPING = range(8)
 N_AXF = 8
-AXI_DOF, AXI_MASSLESS, AXI_MOTION, AXI_LAW = 0, 1, 2, 3
-N_AXI = 4
+AXI_DOF, AXI_MASSLESS, AXI_MOTION, AXI_LAW, AXI_GROUP = 0, 1, 2, 3, 4
+N_AXI = 5
 # the motions ``motion`` (n_motions, segments, 4): per segment of uniform acceleration its start
 # time (s), travel (m), speed (m/s) and acceleration (m/s²) (tikwrc.models.motion.Motion.table);
 # a motion with fewer segments than the most is padded with segments that never start
@@ -69,17 +70,40 @@ N_PAR = len(PARAMETERS)
 #: wheels, profile terms, the PCG and contact-pass limits, the preconditioner, whether the
 #: banded preconditioner is exact, the profile's kind, a grid's points, the motions' segments,
 #: the rows of local defects (rail defects and wheel flats), the track probes' rows (after the
-#: bridge probes' in ``pn``/``pdof``) and their first history channel, and the rows of ``motion``
-#: from one sample's motions to the next's (0: the batch's samples share one set)
+#: bridge probes' in ``pn``/``pdof``) and their first history channel, the rows of ``motion``
+#: from one sample's motions to the next's (0: the batch's samples share one set), and the
+#: sprung groups of the exact elimination chain (tikwrc.models.chain; 0: none, the iterated
+#: preconditioner)
 INT_PARAMETERS = ("n_bridge", "n_vehicle", "n_axles", "n_elements", "n_probes", "n_recorded", "n_terms",
                   "cg_max_iterations", "contact_max_iterations", "preconditioner", "exact_preconditioner",
                   "profile_kind", "grid_points", "motion_segments", "n_defects", "n_track_rows", "track_channel",
-                  "motion_stride")
+                  "motion_stride", "n_groups")
 (IPAR_NB, IPAR_NV, IPAR_NAX, IPAR_NEL, IPAR_NPROBE, IPAR_NREC, IPAR_NTERMS, IPAR_CG_MAX,
  IPAR_CONTACT_MAX, IPAR_PRECOND, IPAR_EXACT_PRECOND, IPAR_PROFILE_MODE, IPAR_NGRID,
- IPAR_NSEGMENTS, IPAR_N_DEFECTS, IPAR_N_TRACK_ROWS, IPAR_TRACK_CHANNEL, IPAR_MOTION_STRIDE) = range(len(INT_PARAMETERS))
+ IPAR_NSEGMENTS, IPAR_N_DEFECTS, IPAR_N_TRACK_ROWS, IPAR_TRACK_CHANNEL, IPAR_MOTION_STRIDE,
+ IPAR_N_GROUPS) = range(len(INT_PARAMETERS))
 N_IPAR = len(INT_PARAMETERS)
-from tikwrc.base.registry import CONTACT_HERTZ, PRECOND_JACOBI, PRECOND_SGS  # noqa: E402,F401  (the kernels read them here)
+from tikwrc.base.registry import CONTACT_HERTZ, PRECOND_CHAIN, PRECOND_JACOBI, PRECOND_SGS  # noqa: E402,F401  (the kernels read them here)
+
+# the elimination chain (tikwrc.models.chain, tikwrc.kernels.chain): per group ``gint`` (G, 7):
+# its two DOFs (−1 pads), the range [first, last) of its wheels' axles (−1, −1: a body no wheel
+# touches), whether the next group follows it in its vehicle's chain (a hand-over), the
+# nearest groups with wheels after and before it in its chain (−1: none). Per sample and group
+# ``gwork`` (B, G, 29): its block of K̂ (00, 10, 11; a pad's 11 is 1) and K̂ between the next
+# group's DOFs and its own (i0 j0, i0 j1, i1 j0, i1 j1) — the same in every sample —, then this
+# step's: the rows its wheels span, after which row it joins and leaves the front (−1: before
+# the first), its wheels' terms of its block, and its factors: 1/D of each DOF, L between them,
+# L of the four front rows to each DOF and L of the next group's DOFs to its own. Each row's
+# coupling to the group of the wheels on it (the wheels' elimination), then its L to the group
+# in the front when it was eliminated, are columns CH_COUPLING … of ``delta`` (B, nb + 4, 8).
+GI_DOF0, GI_DOF1, GI_AXLE_LO, GI_AXLE_HI, GI_FOLLOWING, GI_NEXT_WHEELS, GI_PREV_WHEELS = range(7)
+N_GI = 7
+(GW_PIVOT, GW_COUPLING, GW_START, GW_END, GW_JOIN, GW_LEAVE, GW_DELTA, GW_DINV0, GW_L10, GW_DINV1,
+ GW_ROWS0, GW_ROWS1, GW_NEXT) = 0, 3, 7, 8, 9, 10, 11, 14, 15, 16, 17, 21, 25
+N_GW = 29
+N_GW_STATIC = 7
+CH_COUPLING, CH_L = 4, 6
+N_DELTA_CHAINED = 8
 
 # rail profile: a sum of sines ``prof`` (batch, terms, 3) or a grid ``grid`` (batch, points, 2);
 # the local defects ``dft`` (n + points, 6: a row per rail defect and per wheel flat, then the
@@ -185,38 +209,40 @@ def parameter_block(values: dict, names: tuple[str, ...], dtype) -> np.ndarray:
 # of :func:`tikwrc.kernels.advance.advance`, the arrays the driver fills and the kernel functions'
 # namespace all come from it. Shapes (batch B, bridge DOFs nb, all DOFs n, axles A):
 #   model: par, ipar; bridge bands bkm (4, nb, w + 1: half-bandwidth w, 3 on a beam), free-DOF
-#     mask, element (x0, l) and DOFs (n_el, 4), Rayleigh's α and β per bridge DOF (ralpha, rbeta: C = α M + β K row by row), the FE
+#     mask, element (x0, l) and DOFs (n_el, 4), Rayleigh's α and β per bridge DOF (rayleigh (nb, 2): C = α M + β K row by row), the FE
 #     modes phi of a modal bridge, the loads and the stopping test's weights (n);
 #     probe shape rows pn, their DOFs pdof (n_probes, 4), the recorded wheels rec
 #   vehicles: the vehicle rows' CSR [K̂, K, M, C] (vptr, vcol, vval), wheel axle of a vehicle
-#     row (vwheel), the sprung bodies' inverse (or the explicit schemes' M⁻¹) as CSR (s*)
-#   axles: axf (A, 8), axi (A, 4), the motions (n_motions, segments, 4)
+#     row (vwheel), the sprung bodies' inverse (or the explicit schemes' M⁻¹) as CSR (s*), the
+#     elimination chain's groups (gint; one unused row without a chain)
+#   axles: axf (A, 8), axi (A, 5), the motions (n_motions, segments, 4)
 #   rail: a sum of sines prof (B, terms, 3) or a grid (B, points, 2); the defects and their points dft (n + points, 6)
 #   state: u, v, a (B, n); HHT-α's carried term g; Zhai's previous acceleration a_previous
 #     ((B, n) for Zhai, else (1, 1)); axle state axs (B, A, 3); per-sample scalars bst
 #   work: the PCG vectors and scratch, the banded factors (fac, dinv) and contact
-#     corrections (delta), axle work axw (B, A, 8 or 14), a modal bridge's φ at the axles psi
+#     corrections (delta), axle work axw (B, A, 8 or 14), a modal bridge's φ at the axles psi,
+#     the chain's group work gwork (B, G, 29) (a stand-in without a chain)
 #   history: hist; the load effects' extremes env (B, n_el, 2, 4) (see tikwrc.kernels.effects)
-#   (with load effects: the element matrices ek, em (n_el, 4, 4), the FE beam's stiffness LDLᵀ
+#   (with load effects: the element matrices emat (2: K, M; n_el, 4, 4), the FE beam's stiffness LDLᵀ
 #   kfac (n_fe + 3, 4: L, 1/D in column 0) and free mask efree, the history channel of each element
 #   end's moment and shear emap (n_el, 2 ends, 2; -1: not a probe) in model, the elements' nodal loads
 #   eload (B, n_el, 4) and the static deflection wfe (B, n_fe) in work; else stand-ins)
 F64, I32 = "f64", "i32"
 ARGUMENTS: dict[str, dict[str, tuple[str, int]]] = {
     "model": {"par": (F64, 1), "ipar": (I32, 1), "bkm": (F64, 3), "free": (F64, 1), "egeo": (F64, 2),
-              "edof": (I32, 2), "ralpha": (F64, 1), "rbeta": (F64, 1), "ek": (F64, 3), "em": (F64, 3),
+              "edof": (I32, 2), "rayleigh": (F64, 2), "emat": (F64, 4),
               "kfac": (F64, 2), "efree": (F64, 1), "emap": (I32, 3),
               "phi": (F64, 2), "load": (F64, 1), "dweight": (F64, 1),
               "pn": (F64, 2), "pdof": (I32, 2), "rec": (I32, 1)},
     "vehicles": {"vptr": (I32, 1), "vcol": (I32, 1), "vval": (F64, 2), "vwheel": (I32, 1),
-                 "sptr": (I32, 1), "scol": (I32, 1), "sval": (F64, 1)},
+                 "sptr": (I32, 1), "scol": (I32, 1), "sval": (F64, 1), "gint": (I32, 2)},
     "axles": {"axf": (F64, 2), "axi": (I32, 2), "motion": (F64, 3)},
     "rail": {"prof": (F64, 3), "grid": (F64, 3), "dft": (F64, 2)},
     "state": {"u": (F64, 2), "v": (F64, 2), "a": (F64, 2), "g": (F64, 2), "a_previous": (F64, 2),
               "axs": (I32, 3), "bst": (F64, 2)},
     "work": {"x": (F64, 2), "r": (F64, 2), "z": (F64, 2), "p": (F64, 2), "q": (F64, 2), "h": (F64, 2),
              "t": (F64, 2), "fac": (F64, 3), "dinv": (F64, 2), "delta": (F64, 3), "axw": (F64, 3),
-             "psi": (F64, 3), "eload": (F64, 3), "wfe": (F64, 2)},
+             "psi": (F64, 3), "eload": (F64, 3), "wfe": (F64, 2), "gwork": (F64, 3)},
     "history": {"hist": (F64, 3), "env": (F64, 4)},
 }
 #: every array's name, role by role

@@ -24,6 +24,7 @@ import taichi as ti
 
 from tikwrc.kernels.band import band_row
 from tikwrc.kernels.cg import pcg, structural_product
+from tikwrc.kernels.chain import chain_windows
 from tikwrc.kernels.contact import (
     add_contact_residual,
     add_moving_forces,
@@ -204,8 +205,8 @@ def predictor_residual(S: ti.template(), b, hht: ti.template()):
             x, s_m, s_c, a, d_increment2, d_total2 = predict(S, b, i, constants, hht)
             increment2 += d_increment2
             total2 += d_total2
-            ki = x + S.rbeta[i] * s_c    # what K multiplies
-            mi = s_m + S.ralpha[i] * s_c  # what M multiplies
+            ki = x + S.rayleigh[i, 1] * s_c    # what K multiplies
+            mi = s_m + S.rayleigh[i, 0] * s_c  # what M multiplies
             si, s1, s2, s3 = two_band_row(S, i, ki, k1, k2, k3, mi, m1, m2, m3, s1, s2, s3)
             gi = 0.0
             if ti.static(hht):
@@ -374,6 +375,8 @@ def record(S: ti.template(), b, s, t, cg_iterations, passes, unsettled, unconver
 def newmark_step(S: ti.template(), b, s, t, hht: ti.template()):
     """Advance sample ``b`` from ``t − dt`` to ``t``; record it as chunk row ``s``."""
     locate_axles(S, b, t)
+    if ti.static(S.chained):
+        chain_windows(S, b, t)
     prepare_contacts(S, b)
     increment2, total2 = predictor_residual(S, b, hht)
     for w in range(S.ipar[IPAR_NAX]):

@@ -146,6 +146,7 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     packs = pack_arguments(device.arrays)
     # a wide band's kernels are compiled for its half-bandwidth (tikwrc.kernels.band)
     wide = int(arrays["bkm"].shape[2] - 1) if is_wide(system.bridge) else 0
+    chained = bool(arrays["ipar"][L.IPAR_N_GROUPS] > 0)  # the exact solve (tikwrc.kernels.chain)
 
     spool = HistorySpool(probes, total + 1, len(profiles), folder=spool_folder)
     for i, (s_i, st) in enumerate(zip(systems, states)):
@@ -165,7 +166,7 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
             advance(**packs, step0=done, n_steps=chunk, spread=parallel_samples,
                     scheme=SCHEMES[settings.scheme].code, modal=modal, effects=load_effects,
                     linearised=system.nonlinear_contact or system.damped_contact, defects=bool(system.defects),
-                    wide=wide)
+                    wide=wide, chained=chained)
             rows = device.read("hist")[:, :chunk]
             elapsed = time.perf_counter() - started
             timings.append((chunk, elapsed))

@@ -8,9 +8,10 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from tikwrc.base.registry import PRECONDITIONERS, SCHEMES
+from tikwrc.base.registry import PRECOND_SGS, PRECONDITIONERS, SCHEMES
 from tikwrc.kernels import layout as L
 from tikwrc.models.bridge import is_wide
+from tikwrc.models.chain import Chains, vehicle_chains
 from tikwrc.models.irregularity import GridProfile, Profile, SineProfile
 from tikwrc.models.modal import is_modal
 from tikwrc.models.settings import SolverSettings
@@ -101,6 +102,11 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
 
     vptr, vcol, vval = _vehicle_csr(system, a0_mass, a1)
     blocks = preconditioner_blocks(system, a0_mass, a1)
+    wide = is_wide(beam)
+    chains = elimination_chains(system, settings, a0_mass, a1) if not (modal or wide or blocks.exact) else None
+    precondition = PRECONDITIONERS[settings.preconditioner].code
+    if settings.preconditioner == "chain" and chains is None:
+        precondition = PRECOND_SGS  # the iterated split where the chain does not hold
     sprung = blocks.sprung_inverse
     sprung.sort_indices()
     vwheel = np.full(max(system.n_vehicle_dof, 1), -1, dtype=np.int32)
@@ -116,19 +122,21 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     dweight = np.maximum(diag, 0.0)
 
     axle_khat = np.where(system.is_wheel, diag[np.maximum(system.axle_dof, 0)] - spring, 0.0)
-    axf = np.stack([system.axle_x0, system.axle_kh, system.axle_force, axle_khat, blocks.wheel_schur,
+    # the chain eliminates each wheel with its own diagonal: nothing given back
+    wheel_schur = np.zeros(system.n_axles) if chains is not None else blocks.wheel_schur
+    axf = np.stack([system.axle_x0, system.axle_kh, system.axle_force, axle_khat, wheel_schur,
                     system.axle_static_load, system.axle_direction, system.axle_damping],
                    axis=-1).reshape(system.n_axles, L.N_AXF)
     dft = system.defects.kernel_table()
     linearised = system.nonlinear_contact or system.damped_contact
-    axi = np.stack([system.axle_dof, system.axle_massless.astype(int), system.axle_motion, system.axle_law],
-                   axis=-1).reshape(system.n_axles, L.N_AXI)
+    axle_group = chains.axle_group if chains is not None else np.full(system.n_axles, -1)
+    axi = np.stack([system.axle_dof, system.axle_massless.astype(int), system.axle_motion, system.axle_law,
+                    axle_group], axis=-1).reshape(system.n_axles, L.N_AXI)
     if moving is not None and (len(moving) != batch or any(len(m.motions) != len(system.motions) for m in moving)):
         raise ValueError("a batch's own motions: one system a sample, each with the model's number of motions")
     motion = _motion_table([system] if moving is None else moving)
 
     _, p_dofs, p_shape = beam.deck_coupling(probes.x)
-    wide = is_wide(beam)
     # the line of elements the wheels ride: the bridge, or a modelled track from its start to its end
     rail_start, rail_end = (float(beam.elem_x0[0]), float(beam.elem_x0[-1] + beam.elem_length[-1])) if wide \
         else (0.0, beam.length)
@@ -145,13 +153,14 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
         n_bridge=nb, n_vehicle=system.n_vehicle_dof, n_axles=system.n_axles, n_elements=beam.n_elements,
         n_probes=len(probes.x), n_recorded=len(probes.wheels), n_terms=n_terms,
         cg_max_iterations=settings.cg_max_iterations, contact_max_iterations=settings.contact_max_iterations,
-        preconditioner=PRECONDITIONERS[settings.preconditioner].code,
+        preconditioner=precondition,
         # the modal block is not exact
-        exact_preconditioner=int(blocks.exact and settings.preconditioner == "sgs" and not modal),
+        exact_preconditioner=int(chains is not None or (blocks.exact and precondition == PRECOND_SGS and not modal)),
         profile_kind=mode, grid_points=grid.shape[1], motion_segments=motion.shape[1],
         n_defects=len(system.defects.rail) + len(system.defects.flats), n_track_rows=counts[4],
         track_channel=L.history_channels(*counts[:4]),
-        motion_stride=0 if moving is None else len(system.motions)), L.INT_PARAMETERS, np.int32)
+        motion_stride=0 if moving is None else len(system.motions),
+        n_groups=0 if chains is None else chains.n_groups), L.INT_PARAMETERS, np.int32)
 
     vectors = {name: np.zeros((batch, n)) for name in L.VECTORS}
     axs = np.zeros((batch, system.n_axles, L.N_AXS), dtype=np.int32)
@@ -188,8 +197,8 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     return dict(
         par=par, ipar=ipar, bkm=np.stack([band_khat, band_k, band_m, band_c]), free=beam.free,
         egeo=np.stack([beam.elem_x0, beam.elem_length], axis=-1), edof=beam.element_dofs.astype(np.int32),
-        ralpha=np.zeros(nb) if modal or wide else np.broadcast_to(system.rayleigh[0], (nb,)).copy(),
-        rbeta=np.zeros(nb) if modal or wide else np.broadcast_to(system.rayleigh[1], (nb,)).copy(),
+        rayleigh=np.zeros((nb, 2)) if modal or wide else
+        np.column_stack([np.broadcast_to(system.rayleigh[0], (nb,)), np.broadcast_to(system.rayleigh[1], (nb,))]),
         vptr=_pad(vptr, np.int32), vcol=_pad(vcol, np.int32), vval=_pad(vval, float), vwheel=vwheel,
         sptr=_pad(sprung.indptr if system.n_vehicle_dof else np.zeros(1), np.int32),
         scol=_pad(sprung.indices + nb, np.int32), sval=_pad(sprung.data, float),
@@ -199,14 +208,33 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
                   else np.concatenate([p_dofs, probes.track.dofs]), np.int32),
         rec=_pad(probes.wheels, np.int32),
         prof=prof, grid=grid, dft=dft, fac=fac, dinv=dinv,
-        delta=np.zeros((batch, nb, width)),
+        delta=np.zeros((batch, nb + 4, L.N_DELTA_CHAINED) if chains is not None else (batch, nb, width)),
         axw=axw, axs=axs,
         bst=bst, hist=np.zeros((batch, chunk, n_ch)), **vectors,
         a_previous=np.zeros((batch, n) if settings.scheme == "zhai" else (1, 1)),
         phi=beam.shapes if is_modal(beam) else np.zeros((1, 1)),
         psi=np.zeros((batch, system.n_axles, nb) if modal else (1, 1, 1)),
         **_effect_arrays(beam.fe, batch, effects, probes),
+        **_chain_arrays(chains, system, batch),
     )
+
+
+def elimination_chains(system: CoupledSystem, settings: SolverSettings, a0_mass: float, a1: float) -> Chains | None:
+    """The vehicles' elimination chain where the run asks for it (tikwrc.models.chain) and an
+    implicit scheme solves the steps; None where it does not hold."""
+    if settings.preconditioner != "chain" or SCHEMES[settings.scheme].explicit:
+        return None
+    found = vehicle_chains(system, a0_mass, a1)
+    return None if isinstance(found, str) else found
+
+
+def _chain_arrays(chains: Chains | None, system: CoupledSystem, batch: int) -> dict[str, np.ndarray]:
+    """The elimination chain's arrays (tikwrc.kernels.layout); stand-ins without one."""
+    if chains is None:
+        return dict(gint=np.zeros((1, L.N_GI), dtype=np.int32), gwork=np.zeros((batch, 1, L.N_GW)))
+    gwork = np.zeros((batch, chains.n_groups, L.N_GW))
+    gwork[:, :, :L.N_GW_STATIC] = chains.value_table()
+    return dict(gint=chains.int_table().astype(np.int32), gwork=gwork)
 
 
 def _effect_map(beam, probes: Probes) -> np.ndarray:
@@ -226,7 +254,7 @@ def _effect_arrays(beam, batch: int, effects: bool, probes: Probes) -> dict[str,
     max/min at both ends, starting at ∓1e300), the probes' channels; stand-ins without load
     effects."""
     if not effects:
-        return dict(ek=np.zeros((1, 1, 1)), em=np.zeros((1, 1, 1)), eload=np.zeros((1, 1, 1)),
+        return dict(emat=np.zeros((2, 1, 1, 1)), eload=np.zeros((1, 1, 1)),
                     env=np.zeros((1, 1, 1, 1)), kfac=np.zeros((1, 1)), efree=np.zeros(1),
                     wfe=np.zeros((1, 1)), emap=np.full((1, 2, 2), -1, dtype=np.int32))
     from tikwrc.models.beam import element_lumped_mass, element_mass, element_stiffness
@@ -236,7 +264,7 @@ def _effect_arrays(beam, batch: int, effects: bool, probes: Probes) -> dict[str,
     env[..., 0::2], env[..., 1::2] = -1e300, 1e300
     kfac, kdinv = mass_factors(beam.stiffness_band(), beam.constrained)  # any band's LDLᵀ: here K's
     kfac[:beam.n_dof, 0] = kdinv  # (column 0 of L's rows is free: the kernel reads 1/D there)
-    return dict(ek=element_stiffness(beam.elem_ei, beam.elem_length), em=mass(beam.elem_mass, beam.elem_length),
+    return dict(emat=np.stack([element_stiffness(beam.elem_ei, beam.elem_length), mass(beam.elem_mass, beam.elem_length)]),
                 eload=np.zeros((batch, beam.n_elements, 4)), env=env, kfac=kfac,
                 efree=beam.free.astype(float), wfe=np.zeros((batch, beam.n_dof)), emap=_effect_map(beam, probes))
 
