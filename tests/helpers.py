@@ -116,15 +116,16 @@ def pool_workers(pid: int) -> list[int]:
     return found
 
 
-def train_over_three_spans(dt: float = 0.001, preconditioner: str = "sgs", duration: float = 2.2) -> Model:
+def train_over_three_spans(dt: float = 0.001, preconditioner: str = "sgs", duration: float = 2.2,
+                           train: dict | None = None, solver: dict | None = None) -> Model:
     """A locomotive (two three-axle bogies) and two wagons — their wheels coupled through the
     sprung bodies — over three continuous 25 m spans on random FRA 5 rail; by default run until
-    the train stands inside the bridge."""
+    the train stands inside the bridge. ``train``, ``solver``: more keys of those tables."""
     table = scenario_table([], speed=30.0, dt=dt, duration=duration,
                            bridge=dict(spans=[25.0] * 3, continuous=True, E=3.5e10, I=4.2, mass_per_length=15000.0,
                                        elements_per_span=40, damping_ratio=0.01),
-                           train=dict(name="freight", wagons=2, position=-1.0), track=dict(approach=50.0),
-                           irregularity=dict(kind="psd", psd="fra-5", seed=3),
+                           train=dict(name="freight", wagons=2, position=-1.0, **(train or {})),
+                           track=dict(approach=50.0), irregularity=dict(kind="psd", psd="fra-5", seed=3),
                            output=dict(probes=[12.5, 37.5], wheels=[0, 5]),
-                           solver=dict(preconditioner=preconditioner))
+                           solver=dict(preconditioner=preconditioner, **(solver or {})))
     return model_of(table)

@@ -124,16 +124,22 @@ def test_the_step_solves_its_matrix_exactly(duration, where):
         assert device.read("bst")[0, L.BST_FACTOR_FROM] > 0 and device.read("bst")[0, L.BST_FACTOR_TO] < nb - 1
 
 
-def test_a_train_steps_as_the_direct_solve_in_one_iteration(train):
-    """Every contact pass one iteration, the crossing the direct reference's (measured: midspans
-    3.1e-11, wheels 2.6e-12, forces 8.4e-12 — the iterated split's 2e-10, 1.7e-11, 1.5e-9)."""
-    history = simulate(train.system, train.settings, train.probes)[0]
-    direct = simulate_direct(train.system, train.settings, train.probes)
+def _assert_steps_as_the_direct_solve(model) -> None:
+    """One iteration every contact pass, the passes and the histories the direct reference's
+    (midspans, wheels, forces to 1e-8 of their largest)."""
+    history = simulate(model.system, model.settings, model.probes)[0]
+    direct = simulate_direct(model.system, model.settings, model.probes)
     assert np.all(history.cg_iterations[1:] == history.contact_passes[1:]) and not history.cg_unconverged.any()
     assert np.array_equal(history.contact_passes, direct.contact_passes)
     for name in ("displacement", "wheel_displacement", "wheel_force"):
         worst = np.max(np.abs(getattr(history, name) - getattr(direct, name))) / np.abs(getattr(direct, name)).max()
         assert worst <= 1e-8, name
+
+
+def test_a_train_steps_as_the_direct_solve_in_one_iteration(train):
+    """Every contact pass one iteration, the crossing the direct reference's (measured: midspans
+    3.1e-11, wheels 2.6e-12, forces 8.4e-12 — the iterated split's 2e-10, 1.7e-11, 1.5e-9)."""
+    _assert_steps_as_the_direct_solve(train)
 
 
 def test_the_iterated_split_is_kept_where_the_chain_does_not_hold():
@@ -149,3 +155,15 @@ def test_the_iterated_split_is_kept_where_the_chain_does_not_hold():
     system = modal.system
     arrays = build_arrays(system, modal.settings, modal.probes, [system.profile], [initial_state(system)], chunk=2)
     assert arrays["ipar"][L.IPAR_N_GROUPS] == 0 and arrays["ipar"][L.IPAR_PRECOND] == L.PRECOND_SGS
+
+
+@pytest.mark.parametrize("train_keys, solver_keys", [({}, dict(scheme="hht", alpha=-0.1)),
+                                                     (dict(contact_law="hertz", wheel_radius=0.46), {})],
+                         ids=["hht", "hertz"])
+def test_the_chain_steps_as_the_direct_solve_under_hht_and_hertz(train_keys, solver_keys):
+    """HHT-α's scaled mass and a Hertz law's Newton passes (each pass refactorised with the
+    laws' tangents) through the same exact solve: one iteration a pass, the direct reference's
+    crossing (measured over 1.5 s: HHT-α 2.5e-10, 2.5e-11, 2.2e-11; Hertz 3e-11, 3.3e-12, 1.3e-11,
+    the split's 7.6e-10, 1e-10, 7.9e-9)."""
+    _assert_steps_as_the_direct_solve(train_over_three_spans(preconditioner="chain", duration=1.5, train=train_keys,
+                                                             solver=solver_keys))
