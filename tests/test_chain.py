@@ -12,6 +12,7 @@ from tikwrc.kernels import layout as L
 from tikwrc.models.chain import vehicle_chains
 from tikwrc.solve.direct import simulate_direct
 from tikwrc.solve.driver import simulate
+from tikwrc.solve.packing import kernel_preconditioner
 
 
 def _train(preconditioner: str = "chain", duration: float = 2.2):
@@ -41,6 +42,7 @@ def test_each_car_is_its_rear_bogie_its_body_and_its_front_bogie(train):
     assert order[-1][1][1] - order[-1][1][0] == 3 and order[-3][1][1] - order[-3][1][0] == 3
     assert all(len(set(range(*axles))) in (0, 2, 3) for _, axles, _ in order)
     assert np.all(chains.axle_group >= 0)  # every wheel eliminated into its bogie
+    assert kernel_preconditioner(system, train.settings) == "chain"  # the summary's
 
 
 def test_the_chain_is_refused_where_vehicles_move_apart(train):
@@ -155,6 +157,7 @@ def test_the_iterated_split_is_kept_where_the_chain_does_not_hold():
     system = modal.system
     arrays = build_arrays(system, modal.settings, modal.probes, [system.profile], [initial_state(system)], chunk=2)
     assert arrays["ipar"][L.IPAR_N_GROUPS] == 0 and arrays["ipar"][L.IPAR_PRECOND] == L.PRECOND_SGS
+    assert kernel_preconditioner(system, modal.settings) == "sgs"  # the summary says so
 
 
 @pytest.mark.parametrize("train_keys, solver_keys", [({}, dict(scheme="hht", alpha=-0.1)),

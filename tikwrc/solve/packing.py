@@ -16,7 +16,7 @@ from tikwrc.models.irregularity import GridProfile, Profile, SineProfile
 from tikwrc.models.modal import is_modal
 from tikwrc.models.settings import SolverSettings
 from tikwrc.models.statics import InitialState
-from tikwrc.models.system import CoupledSystem, preconditioner_blocks
+from tikwrc.models.system import CoupledSystem, PreconditionerBlocks, preconditioner_blocks
 from tikwrc.solve.recording import Probes
 
 
@@ -103,10 +103,8 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     vptr, vcol, vval = _vehicle_csr(system, a0_mass, a1)
     blocks = preconditioner_blocks(system, a0_mass, a1)
     wide = is_wide(beam)
-    chains = elimination_chains(system, settings, a0_mass, a1) if not (modal or wide or blocks.exact) else None
-    precondition = PRECONDITIONERS[settings.preconditioner].code
-    if settings.preconditioner == "chain" and chains is None:
-        precondition = PRECOND_SGS  # the iterated split where the chain does not hold
+    chains = elimination_chains(system, settings, a0_mass, a1, blocks)
+    precondition = PRECONDITIONERS[_preconditioner_name(settings, chains)].code
     sprung = blocks.sprung_inverse
     sprung.sort_indices()
     vwheel = np.full(max(system.n_vehicle_dof, 1), -1, dtype=np.int32)
@@ -219,13 +217,33 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     )
 
 
-def elimination_chains(system: CoupledSystem, settings: SolverSettings, a0_mass: float, a1: float) -> Chains | None:
-    """The vehicles' elimination chain where the run asks for it (tikwrc.models.chain) and an
-    implicit scheme solves the steps; None where it does not hold."""
-    if settings.preconditioner != "chain" or SCHEMES[settings.scheme].explicit:
+def elimination_chains(system: CoupledSystem, settings: SolverSettings, a0_mass: float, a1: float,
+                       blocks: PreconditionerBlocks) -> Chains | None:
+    """The vehicles' elimination chain where the run asks for it (tikwrc.models.chain), an
+    implicit scheme solves the steps on the FE beam's band and the split is not already exact
+    (``blocks``: single-wheel vehicles); None where it does not hold."""
+    if (settings.preconditioner != "chain" or SCHEMES[settings.scheme].explicit or blocks.exact
+            or is_modal(system.bridge) or is_wide(system.bridge)):
         return None
     found = vehicle_chains(system, a0_mass, a1)
     return None if isinstance(found, str) else found
+
+
+def _preconditioner_name(settings: SolverSettings, chains: Chains | None) -> str:
+    """The preconditioner the kernel runs: the split (sgs) where the chain was asked for but
+    does not hold."""
+    return "sgs" if settings.preconditioner == "chain" and chains is None else settings.preconditioner
+
+
+def kernel_preconditioner(system: CoupledSystem, settings: SolverSettings) -> str | None:
+    """What the kernel's steps run on (the summary's ``preconditioner``): "chain", "sgs" or
+    "jacobi"; None for an explicit scheme, which solves no system."""
+    if SCHEMES[settings.scheme].explicit:
+        return None
+    a0, a1, *_ = settings.newmark.constants(settings.dt)
+    a0_mass = a0 * settings.newmark.mass_scale
+    blocks = preconditioner_blocks(system, a0_mass, a1)
+    return _preconditioner_name(settings, elimination_chains(system, settings, a0_mass, a1, blocks))
 
 
 def _chain_arrays(chains: Chains | None, system: CoupledSystem, batch: int) -> dict[str, np.ndarray]:
