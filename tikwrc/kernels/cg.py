@@ -31,7 +31,7 @@ from tikwrc.kernels.band import (
     wide_product,
 )
 from tikwrc.kernels.chain import chain_solve, narrow_clear_rows, narrow_wheel_terms
-from tikwrc.kernels.contact import add_contact_operator, rail_under, scatter_under, spring_stiffness
+from tikwrc.kernels.contact import add_contact_operator, scatter_under, spring_stiffness, wheel_with_rail
 from tikwrc.kernels.layout import (
     AXI_DOF,
     AXS_ELEM,
@@ -369,10 +369,7 @@ def precondition_after(S: ti.template(), b, src: ti.template(), dst: ti.template
     for w in range(S.ipar[IPAR_NAX]):
         dof = S.axi[w, AXI_DOF]
         if dof >= 0:
-            tw = dst[b, dof]
-            if S.axs[b, w, AXS_STATUS] == 1:
-                tw += spring_stiffness(S, b, w) * rail_under(S, b, w, dst)
-            dst[b, dof] = tw / S.axw[b, w, AXW_PIVOT]
+            dst[b, dof] = wheel_with_rail(S, b, w, dof, dst) / S.axw[b, w, AXW_PIVOT]
     if S.ipar[IPAR_PRECOND] == PRECOND_SGS:
         for r in range(S.ipar[IPAR_NV]):
             s = 0.0

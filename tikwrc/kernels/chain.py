@@ -22,7 +22,7 @@ the train come out the same to the bit, the forward sweep alone runs, on the sto
 import taichi as ti
 
 from tikwrc.kernels.band import refactorised_rows
-from tikwrc.kernels.contact import axle_x, rail_under, scatter_under, spring_stiffness
+from tikwrc.kernels.contact import axle_x, scatter_under, spring_stiffness, wheel_with_rail
 from tikwrc.kernels.layout import (
     AXI_DOF,
     AXI_GROUP,
@@ -178,55 +178,44 @@ def chain_before(S: ti.template(), b, src: ti.template(), dst: ti.template()):
     beam rows (a copy of ``src``'s) gain ``kH N r_w / D_w``, each group's rows ``r_s − Σ K̂_sw
     r_w / D_w``; each row's coupling to its wheels' group (``kH N K̂_ws / D_w``) goes to
     ``chain`` and each group's block terms (``−Σ K̂_sw K̂_ws / D_w``) to ``gwork``."""
+    for g in range(S.ipar[IPAR_N_GROUPS]):  # each group's block terms and right-hand side, from zero and r_s
+        for k in ti.static(range(3)):
+            S.gwork[b, g, GW_DELTA + k] = 0.0
+        dst[b, S.gint[g, GI_DOF0]] = src[b, S.gint[g, GI_DOF0]]
+        if S.gint[g, GI_DOF1] >= 0:
+            dst[b, S.gint[g, GI_DOF1]] = src[b, S.gint[g, GI_DOF1]]
     for w in range(S.ipar[IPAR_NAX]):
         dof = S.axi[w, AXI_DOF]
         if dof >= 0:
             tw = src[b, dof]
             dst[b, dof] = tw
+            inverse = 1.0 / S.axw[b, w, AXW_PIVOT]
+            g = S.axi[w, AXI_GROUP]
+            coupling = Pair(0.0)
+            if g >= 0:  # the wheel's terms of its group's block and right-hand side
+                coupling = wheel_coupling(S, dof, g)
+                k0 = coupling[0]
+                k1 = coupling[1]
+                pushed_s = tw * inverse
+                S.gwork[b, g, GW_DELTA] = S.gwork[b, g, GW_DELTA] - k0 * k0 * inverse
+                S.gwork[b, g, GW_DELTA + 1] = S.gwork[b, g, GW_DELTA + 1] - k1 * k0 * inverse
+                S.gwork[b, g, GW_DELTA + 2] = S.gwork[b, g, GW_DELTA + 2] - k1 * k1 * inverse
+                d0 = S.gint[g, GI_DOF0]
+                dst[b, d0] = dst[b, d0] - k0 * pushed_s
+                d1 = S.gint[g, GI_DOF1]
+                if d1 >= 0:
+                    dst[b, d1] = dst[b, d1] - k1 * pushed_s
             e = S.axs[b, w, AXS_ELEM]
             if S.axs[b, w, AXS_STATUS] == 1 and e >= 0:
                 pushed = spring_stiffness(S, b, w) / S.axw[b, w, AXW_PIVOT]
                 scatter_under(S, b, w, pushed * tw, dst)
-                g = S.axi[w, AXI_GROUP]
                 if g >= 0:
-                    coupling = wheel_coupling(S, dof, g)
                     d = S.edof[e, 0]
                     for p in ti.static(range(4)):
                         for k in ti.static(range(2)):
                             row = d + p
                             S.delta[b, row, CH_COUPLING + k] = (S.delta[b, row, CH_COUPLING + k]
                                                                 + pushed * S.axw[b, w, p] * coupling[k])
-    for g in range(S.ipar[IPAR_N_GROUPS]):
-        d0 = S.gint[g, GI_DOF0]
-        d1 = S.gint[g, GI_DOF1]
-        s0 = src[b, d0]
-        s1 = 0.0
-        if d1 >= 0:
-            s1 = src[b, d1]
-        t00 = 0.0
-        t10 = 0.0
-        t11 = 0.0
-        first_axle = S.gint[g, GI_AXLE_LO]
-        if first_axle >= 0:
-            for w in range(first_axle, S.gint[g, GI_AXLE_HI]):
-                dof = S.axi[w, AXI_DOF]
-                if dof >= 0:
-                    inverse = 1.0 / S.axw[b, w, AXW_PIVOT]
-                    coupling = wheel_coupling(S, dof, g)
-                    k0 = coupling[0]
-                    k1 = coupling[1]
-                    tw = src[b, dof] * inverse
-                    t00 -= k0 * k0 * inverse
-                    t10 -= k1 * k0 * inverse
-                    t11 -= k1 * k1 * inverse
-                    s0 -= k0 * tw
-                    s1 -= k1 * tw
-        S.gwork[b, g, GW_DELTA] = t00
-        S.gwork[b, g, GW_DELTA + 1] = t10
-        S.gwork[b, g, GW_DELTA + 2] = t11
-        dst[b, d0] = s0
-        if d1 >= 0:
-            dst[b, d1] = s1
 
 
 @ti.func
@@ -446,10 +435,8 @@ def chain_factor_and_forward(S: ti.template(), b, rhs: ti.template()):
                 cursor += 1
                 joined = following
             due = event_row(S, b, cursor, joined)
-        stop = ti.min(due + 1, nb)  # the rows before the next event
-        if i >= nb:
-            stop = i
-        elif refactoring == 1:
+        stop = ti.min(due + 1, nb)  # the rows before the next event (none past the last row)
+        if refactoring == 1:
             settle = joined == 0
             while i < stop:
                 inverse = 1.0 / front[0, 0]
@@ -538,7 +525,7 @@ def chain_backward(S: ti.template(), b, vec: ti.template()):
     z3 = 0.0
     zg = Pair(0.0)
     i = nb - 1
-    while i >= -1:  # segments of rows between events, each a tight loop
+    while i >= 0 or cursor >= 0:  # segments of rows between events, each a tight loop
         while cursor >= 0 and due >= i:
             if joined == 1:
                 zg = group_back(S, b, cursor, vec, zg)
@@ -564,8 +551,6 @@ def chain_backward(S: ti.template(), b, vec: ti.template()):
             z2 = z1
             z1 = z
             i -= 1
-        if i == -1 and cursor < 0:
-            i = -2
 
 
 @ti.func
@@ -601,9 +586,7 @@ def chain_after(S: ti.template(), b, vec: ti.template()):
     for w in range(S.ipar[IPAR_NAX]):
         dof = S.axi[w, AXI_DOF]
         if dof >= 0:
-            tw = vec[b, dof]
-            if S.axs[b, w, AXS_STATUS] == 1:
-                tw += spring_stiffness(S, b, w) * rail_under(S, b, w, vec)
+            tw = wheel_with_rail(S, b, w, dof, vec)
             g = S.axi[w, AXI_GROUP]
             if g >= 0:
                 z = group_values(S, b, g, vec)

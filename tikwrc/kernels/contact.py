@@ -248,6 +248,16 @@ def rail_under(S: ti.template(), b, w, vec: ti.template()):
 
 
 @ti.func
+def wheel_with_rail(S: ti.template(), b, w, dof, vec: ti.template()):
+    """``vec`` at wheel ``w``'s DOF plus, in contact, its spring's pull ``k Nᵀ vec`` of the rail
+    under it: a wheel's back-substitution after the band's solve, before its pivot."""
+    tw = vec[b, dof]
+    if S.axs[b, w, AXS_STATUS] == 1:
+        tw += spring_stiffness(S, b, w) * rail_under(S, b, w, vec)
+    return tw
+
+
+@ti.func
 def scatter_under(S: ti.template(), b, w, value, dst: ti.template()):
     """``dst += value N`` on the bridge DOFs under axle ``w`` (``N``: its element's shape row,
     or every mode's ``φ_j(x)`` on a modal bridge; nothing on the rigid rail)."""
