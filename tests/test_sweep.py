@@ -29,6 +29,18 @@ def test_grid_is_inclusive():
         grid(5.0, 1.0, 1.0)
 
 
+@pytest.fixture(scope="module", autouse=True)
+def forked_summaries():
+    """The batches' summaries in forked children (tikwrc.base.forked), as in a process of one
+    Python thread: a test before may have left an idle one (Dask's offload thread), after which
+    tikwrc forks nothing and these tests would not see that path."""
+    import tikwrc.base.forked
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(tikwrc.base.forked.threading, "active_count", lambda: 1)
+        yield
+
+
 @pytest.fixture(scope="module")
 def serial_sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("serial")
@@ -168,3 +180,59 @@ def test_models_that_differ_beyond_their_motion_are_not_batched():
     coarse, fine = _models("two_mass.toml", [], ["bridge.elements_per_span=20"])
     with pytest.raises(BatchError, match="differ only in their motion"):
         run_together([coarse, fine])
+
+
+def test_a_speed_built_like_another_is_the_speed_built_alone():
+    """A batch builds its speeds after the first with ``like`` (the bridge and the random rail
+    reused): every array the same to the bit as the speed built alone."""
+    import numpy as np
+
+    from tikwrc.config.model import build
+    from tikwrc.config.scenario import load_scenario
+
+    def at(speed):
+        return load_scenario(SCENARIOS / "montecarlo_fra.toml", [f"speed={speed}"])
+
+    first = build(at(20.0))
+    like, alone = build(at(23.0), like=first), build(at(23.0))
+    assert like.system.bridge is first.system.bridge and like.system.profile is first.system.profile
+    x = np.linspace(-30.0, alone.system.bridge.length + 30.0, 20001)
+    assert np.array_equal(like.system.profile(x), alone.system.profile(x))
+    for a, b in zip(like.system.structural_matrices(), alone.system.structural_matrices()):
+        assert (a != b).nnz == 0
+    assert like.system.rayleigh == alone.system.rayleigh
+    assert np.array_equal(like.frequencies, alone.frequencies)
+    assert like.settings == alone.settings and like.warnings == alone.warnings
+    assert np.array_equal(like.system.axle_positions(1.0), alone.system.axle_positions(1.0))
+
+
+def test_ctrl_c_in_a_batch_keeps_the_rows_of_the_batch_before(monkeypatch, tmp_path):
+    """Batches run in turn, each one's summaries computed in a forked child while the next one
+    runs: a Ctrl-C while the second batch starts keeps the first batch's rows."""
+    import tikwrc.studies.sweep as sweep
+
+    started = []
+    real = sweep.start_speeds
+
+    def start(*args, **kwargs):
+        started.append(args[2])
+        if len(started) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    forks = []
+
+    class Recorded(sweep.Forked):
+        def __init__(self, *args):
+            super().__init__(*args)
+            forks.append(self.forked)
+
+    monkeypatch.setattr(sweep, "start_speeds", start)
+    monkeypatch.setattr(sweep, "Forked", Recorded)
+    plan = sweep.SweepPlan(scenario=str(SCENARIOS / "two_mass.toml"), overrides=(), speeds=(20.0, 25.0, 30.0, 35.0))
+    rows, interrupted = sweep.run_sweep(plan, tmp_path, 1, batch=2)
+    assert interrupted and started == [(20.0, 25.0), (30.0, 35.0)]
+    assert forks == [sys.platform.startswith("linux")]  # the first batch's summaries: in a child on Linux
+    assert sorted(rows) == [0, 1]
+    written = _rows(tmp_path / "sweep.csv")
+    assert [float(r[0]) for r in written[1:]] == [20.0, 25.0]

@@ -365,9 +365,18 @@ def _on_track(scenario: Scenario, beam: Beam) -> TrackBridge:
 
 
 @pinned
-def build(scenario: Scenario) -> Model:
-    """Build the models of ``scenario`` and check that they can run; raise ScenarioError if not."""
-    beam, rayleigh, freqs = build_bridge(scenario)
+def build(scenario: Scenario, like: Model | None = None) -> Model:
+    """Build the models of ``scenario`` and check that they can run; raise ScenarioError if not.
+
+    ``like``: a model of the same scenario but for its speed and duration (a sweep's other
+    speed, which the caller makes sure of): its bridge, Rayleigh damping and frequencies, and
+    its rail profile where that is not read from a file (whose coverage of the travel is
+    checked anew), are the same objects here, not built again.
+    """
+    if like is not None:
+        beam, rayleigh, freqs = like.system.bridge, like.system.rayleigh, like.frequencies
+    else:
+        beam, rayleigh, freqs = build_bridge(scenario)
     placed = scenario_vehicles(scenario)
     keys = placed.keys
     system = couple(beam, placed.vehicles, placed.positions, placed.motions, gravity=scenario.solver.gravity,
@@ -384,7 +393,10 @@ def build(scenario: Scenario) -> Model:
     size = check_size(scenario, system, steps)
     late = _check_track(scenario, system, steps * solver.dt, keys)
     _check_overlap(scenario, system, keys)
-    profile = build_profile(scenario, track_extent(scenario, beam), system.travel_extent(steps * solver.dt))
+    if like is not None and scenario.irregularity.kind != "file":
+        profile = like.system.profile  # drawn or tabulated over the rail, whatever the speed
+    else:
+        profile = build_profile(scenario, track_extent(scenario, beam), system.travel_extent(steps * solver.dt))
     defects = scenario.irregularity.defects
     for j, flat in enumerate(defects.flats):
         if flat.axle >= system.n_axles or not system.is_wheel[flat.axle]:

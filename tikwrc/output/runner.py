@@ -80,20 +80,42 @@ class BatchError(TikwrcError, ValueError):
     """Models that cannot run as one batch."""
 
 
+@dataclasses.dataclass
+class BatchRun:
+    """A batch's crossings, run (:func:`launch_batch`) and not yet summarised: each model's
+    history, the batch's wall time, the solver's label and the backend."""
+
+    models: list[Model]
+    histories: list
+    wall: float
+    label: str
+    arch: str | None
+
+    @pinned
+    def summary(self, k: int) -> dict:
+        """Sample ``k``'s ``summary.json`` dictionary (see :func:`tikwrc.output.results.summarize`)."""
+        return summarize(self.models[k], self.histories[k], self.wall, self.label, self.arch)
+
+    def results(self, summaries: Sequence[dict] | None = None) -> list[Result]:
+        """Each model's :class:`Result`, with ``summaries`` where given (else summarised here)."""
+        summaries = [self.summary(k) for k in range(len(self.models))] if summaries is None else summaries
+        return [Result(model=model, history=history, summary=summary, timings={"run": self.wall})
+                for model, history, summary in zip(self.models, self.histories, summaries)]
+
+
 @pinned
-def run_together(models: Sequence[Model], arch: str | None = None,
-                 progress: ProgressCallback | None = None) -> list[Result]:
+def launch_batch(models: Sequence[Model], arch: str | None = None,
+              progress: ProgressCallback | None = None) -> BatchRun:
     """Run ``models`` as one batch of the Taichi kernel, a thread a sample: one scenario at
     several speeds (a sweep's), the same model otherwise — the caller makes sure of that; here
     the solver settings (but the step count), the DOFs, axles and motions are checked. Each
-    model runs its own steps (the batch advances to the most); their results in order, each as
-    :func:`run` gives it (without load effects), an interrupted one marked so where it had not
-    reached its end."""
+    model runs its own steps (each stops at its end, the batch at the last); an interrupted one's history is
+    marked so where it had not reached its end. The summaries are left to the caller
+    (:meth:`BatchRun.results`), which may compute them elsewhere meanwhile."""
     from tikwrc import runtime
     from tikwrc.solve.driver import simulate
 
-    if not models:
-        return []
+    models = list(models)
     first = models[0]
     for model in models[1:]:
         same = (dataclasses.replace(model.settings, steps=first.settings.steps) == first.settings
@@ -112,8 +134,18 @@ def run_together(models: Sequence[Model], arch: str | None = None,
         raise BatchError(f"{first.scenario.name}: these models cannot run as one batch ({err})") from err
     wall = time.perf_counter() - started
     label = "explicit" if first.stability is not None else "cg"
-    return [Result(model=model, history=history, summary=summarize(model, history, wall, label, used_arch),
-                   timings={"run": wall}) for model, history in zip(models, histories)]
+    return BatchRun(models=models, histories=histories, wall=wall, label=label, arch=used_arch)
+
+
+@pinned
+def run_together(models: Sequence[Model], arch: str | None = None,
+                 progress: ProgressCallback | None = None) -> list[Result]:
+    """:func:`launch_batch` and each model's summary: their results in order, each as :func:`run`
+    gives it (without load effects), an interrupted one marked so where it had not reached its
+    end."""
+    if not models:
+        return []
+    return launch_batch(models, arch, progress).results()
 
 
 def _timings(history, wall: float) -> dict[str, float]:

@@ -19,11 +19,13 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tikwrc.base.errors import DivergedError, TikwrcError
 from tikwrc.base.files import atomic_write_text
+from tikwrc.base.forked import Forked
 from tikwrc.base.tables import numeric, read_rows, row_cells, write_table
 from tikwrc.config.frame_scenario import FrameScenario
 from tikwrc.models.standards import simply_supported_frequencies
@@ -38,6 +40,9 @@ from tikwrc.studies.batches import (
     warn_dropped,
     with_check,
 )
+
+if TYPE_CHECKING:
+    from tikwrc.output.runner import BatchRun
 
 _log = logging.getLogger(__name__)
 
@@ -186,42 +191,83 @@ def run_speed(scenario_path: str, overrides: tuple[str, ...], speed: float, arch
 def run_speeds(scenario_path: str, overrides: tuple[str, ...], speeds: Sequence[float], arch: str = "cpu",
                scenario_digest: str | None = None, cpu_threads: int | None = None) -> tuple[list[dict | None], bool]:
     """Sweep rows of several speeds run as one batch of the kernel, a thread a speed (see
-    :func:`tikwrc.output.runner.run_together`): the scenario's model is the same at every speed
+    :func:`tikwrc.output.runner.launch_batch`): the scenario's model is the same at every speed
     but for its motion and step count. Returns the rows in the speeds' order and whether Ctrl-C
     stopped the batch; a stopped batch has the rows of the speeds that had reached their end (the
     faster ones first) and None for the others. A frame bridge's speeds run one by one (the 3D
     kernel takes one crossing), and so do models the packing cannot batch (with a warning).
     ``cpu_threads``: Taichi's threads, where this call initialises it."""
+    batch = start_speeds(scenario_path, overrides, speeds, arch, scenario_digest, cpu_threads)
+    return batch.rows(batch.summaries())
+
+
+@dataclass
+class SpeedBatch:
+    """A batch of speeds whose crossings have run: the rows already made (the speeds run one by
+    one) and the batch run whose summaries the other rows still need (:meth:`summaries`, which
+    a caller may compute in another process meanwhile, then :meth:`rows`)."""
+
+    scenario_path: str
+    speeds: tuple[float, ...]
+    made: list[dict | None]
+    interrupted: bool
+    scenarios: list = field(default_factory=list)
+    run: BatchRun | None = None  # the batched speeds' run
+
+    def pending(self) -> list[int]:
+        """The batched speeds (indices) that reached their end: the rows still to make."""
+        if self.run is None:
+            return []
+        return [k for k, history in enumerate(self.run.histories) if not history.interrupted]
+
+    def summaries(self, part: slice = slice(None)) -> list[dict]:
+        """The ``part`` of :meth:`pending`'s summaries."""
+        run = self.run
+        return [] if run is None else [run.summary(k) for k in self.pending()[part]]
+
+    def rows(self, summaries: Sequence[dict]) -> tuple[list[dict | None], bool]:
+        """The rows in the speeds' order (None: not reached) from the pending speeds'
+        ``summaries``, and whether Ctrl-C stopped the batch."""
+        rows = list(self.made)
+        for k, summary in zip(self.pending(), summaries):
+            rows[k] = _row(self.scenario_path, self.scenarios[k], self.speeds[k], summary)
+        return rows, self.interrupted or any(row is None for row in rows)
+
+
+def start_speeds(scenario_path: str, overrides: tuple[str, ...], speeds: Sequence[float], arch: str = "cpu",
+                 scenario_digest: str | None = None, cpu_threads: int | None = None) -> SpeedBatch:
+    """:func:`run_speeds` up to the summaries of the batched speeds."""
     from tikwrc import runtime
     from tikwrc.config.frame_scenario import is_frame
     from tikwrc.config.model import build
     from tikwrc.config.scenario import load_scenario_data
-    from tikwrc.output.runner import BatchError, run, run_together
+    from tikwrc.output.runner import BatchError, launch_batch, run
 
-    rows: list[dict | None] = [None] * len(speeds)
+    speeds = tuple(speeds)
+    made: list[dict | None] = [None] * len(speeds)
     if len(speeds) == 1 or is_frame(load_scenario_data(scenario_path, _sweep_overrides(overrides, speeds[0]))[0]):
         for k, speed in enumerate(speeds):
             try:
-                rows[k] = run_speed(scenario_path, overrides, speed, arch, scenario_digest)
+                made[k] = run_speed(scenario_path, overrides, speed, arch, scenario_digest)
             except KeyboardInterrupt:
-                return rows, True
-        return rows, False
+                return SpeedBatch(scenario_path, speeds, made, True)
+        return SpeedBatch(scenario_path, speeds, made, False)
     runtime.init(arch, cpu_threads)
     scenarios = [_speed_scenario(scenario_path, overrides, speed, scenario_digest) for speed in speeds]
-    models = [build(scenario) for scenario in scenarios]
+    models = [build(scenarios[0])]
+    models += [build(scenario, like=models[0]) for scenario in scenarios[1:]]  # the same bridge and rail
     try:
-        results = run_together(models, arch=arch)
+        return SpeedBatch(scenario_path, speeds, made, False, scenarios, launch_batch(models, arch=arch))
     except BatchError as err:
         _log.warning("%s; its speeds run one by one", err)
-        results = []
-        for model in models:
-            results.append(run(model, arch=arch))
-            if results[-1].summary["interrupted"]:
-                break
-    for k, (speed, scenario, result) in enumerate(zip(speeds, scenarios, results)):
-        if not result.summary["interrupted"]:
-            rows[k] = _row(scenario_path, scenario, speed, result.summary)
-    return rows, any(row is None for row in rows)
+    interrupted = False
+    for k, model in enumerate(models):
+        summary = run(model, arch=arch).summary
+        if summary["interrupted"]:
+            interrupted = True
+            break
+        made[k] = _row(scenario_path, scenarios[k], speeds[k], summary)
+    return SpeedBatch(scenario_path, speeds, made, interrupted)
 
 
 @dataclass(frozen=True)
@@ -247,12 +293,66 @@ class SweepPlan:
                            "resolved": self.resolved}, indent=2) + "\n"
 
 
-def _run_task(task: tuple[tuple[int, ...], str, tuple[str, ...], tuple[float, ...], str, str, int | None]
-              ) -> tuple[list[tuple[int, dict]], bool]:
-    """A batch of speeds: its rows by speed index, and whether Ctrl-C stopped it."""
+Task = tuple[tuple[int, ...], str, tuple[str, ...], tuple[float, ...], str, str, int | None]
+
+
+def _start_task(task: Task) -> tuple[tuple[int, ...], SpeedBatch]:
+    """A batch of speeds started (:func:`start_speeds`), with its speeds' indices."""
     indices, path, overrides, speeds, arch, scenario_digest, threads = task
-    rows, interrupted = run_speeds(path, overrides, speeds, arch, scenario_digest, threads)
+    return indices, start_speeds(path, overrides, speeds, arch, scenario_digest, threads)
+
+
+def _indexed(indices: tuple[int, ...], rows: list[dict | None], interrupted: bool
+             ) -> tuple[list[tuple[int, dict]], bool]:
     return [(index, row) for index, row in zip(indices, rows) if row is not None], interrupted
+
+
+def _run_task(task: Task) -> tuple[list[tuple[int, dict]], bool]:
+    """A batch of speeds: its rows by speed index, and whether Ctrl-C stopped it."""
+    indices, batch = _start_task(task)
+    return _indexed(indices, *batch.rows(batch.summaries()))
+
+
+def _run_in_turn(tasks: Sequence[Task], keep_all: Callable[[list[tuple[int, dict]], bool], None]) -> None:
+    """The batches one after another in this process. Each batch's summaries (its quasi-static
+    references above all) are computed in a forked child (:class:`tikwrc.base.forked.Forked`)
+    while this process builds and runs the next batch, and the last batch's are shared between
+    a child and this process: so a batch's serial work takes the core its neighbour's serial
+    work leaves idle. Where nothing is forked, each batch's summaries are computed here in
+    turn. Ctrl-C keeps the rows of the batch before the one it stopped."""
+    waiting: tuple[tuple[int, ...], SpeedBatch, Forked] | None = None
+
+    def collect() -> None:
+        nonlocal waiting
+        if waiting is not None:
+            indices, batch, forked = waiting
+            waiting = None
+            keep_all(*_indexed(indices, *batch.rows(forked.result())))
+
+    try:
+        for n, task in enumerate(tasks):
+            try:
+                indices, batch = _start_task(task)
+            except KeyboardInterrupt:
+                collect()  # the batch before had ended: its rows are kept
+                raise
+            collect()
+            if not batch.pending():
+                keep_all(*_indexed(indices, *batch.rows([])))
+            elif n < len(tasks) - 1 and not batch.interrupted:
+                waiting = (indices, batch, Forked(batch.summaries))
+            else:  # nothing follows: half the summaries here, half in a child
+                half = len(batch.pending()) // 2
+                forked = Forked(batch.summaries, slice(half, None))
+                try:
+                    here = batch.summaries(slice(0, half))
+                    summaries = here + forked.result()
+                finally:
+                    forked.cancel()
+                keep_all(*_indexed(indices, *batch.rows(summaries)))
+    finally:
+        if waiting is not None:
+            waiting[2].cancel()
 
 
 def _resumed_rows(plan: SweepPlan, csv_path: Path, plan_path: Path, header: tuple[str, ...]) -> dict[int, dict]:
@@ -355,8 +455,7 @@ def _run_sweep(plan: SweepPlan, out_dir: Path, header: tuple[str, ...], workers:
               threads) for group in groups]
     try:
         if workers <= 1 or len(tasks) <= 1:
-            for task in tasks:
-                keep_all(*_run_task(task))
+            _run_in_turn(tasks, keep_all)
         else:
             run_in_pool(_run_task, tasks, workers, lambda task, result: keep_all(*result), what="speed")
     except KeyboardInterrupt:
