@@ -42,7 +42,6 @@ def test_each_car_is_its_rear_bogie_its_body_and_its_front_bogie(train):
     assert order[-1][1][1] - order[-1][1][0] == 3 and order[-3][1][1] - order[-3][1][0] == 3
     assert all(len(set(range(*axles))) in (0, 2, 3) for _, axles, _ in order)
     assert np.all(chains.axle_group >= 0)  # every wheel eliminated into its bogie
-    assert kernel_preconditioner(system, train.settings) == "chain"  # the summary's
 
 
 def test_the_chain_is_refused_where_vehicles_move_apart(train):
@@ -131,6 +130,7 @@ def _assert_steps_as_the_direct_solve(model) -> None:
     (midspans, wheels, forces to 1e-8 of their largest)."""
     history = simulate(model.system, model.settings, model.probes)[0]
     direct = simulate_direct(model.system, model.settings, model.probes)
+    assert history.preconditioner == "chain" and direct.preconditioner is None  # what the summaries say
     assert np.all(history.cg_iterations[1:] == history.contact_passes[1:]) and not history.cg_unconverged.any()
     assert np.array_equal(history.contact_passes, direct.contact_passes)
     for name in ("displacement", "wheel_displacement", "wheel_force"):
@@ -157,7 +157,7 @@ def test_the_iterated_split_is_kept_where_the_chain_does_not_hold():
     system = modal.system
     arrays = build_arrays(system, modal.settings, modal.probes, [system.profile], [initial_state(system)], chunk=2)
     assert arrays["ipar"][L.IPAR_N_GROUPS] == 0 and arrays["ipar"][L.IPAR_PRECOND] == L.PRECOND_SGS
-    assert kernel_preconditioner(system, modal.settings) == "sgs"  # the summary says so
+    assert kernel_preconditioner(arrays, modal.settings) == "sgs"  # the summary says so
 
 
 @pytest.mark.parametrize("train_keys, solver_keys", [({}, dict(scheme="hht", alpha=-0.1)),
@@ -170,3 +170,13 @@ def test_the_chain_steps_as_the_direct_solve_under_hht_and_hertz(train_keys, sol
     the split's 7.6e-10, 1e-10, 7.9e-9)."""
     _assert_steps_as_the_direct_solve(train_over_three_spans(preconditioner="chain", duration=1.5, train=train_keys,
                                                              solver=solver_keys))
+
+
+def test_the_summary_says_what_the_kernel_ran():
+    """summary.json's ``preconditioner``, carried by the kernel's history from its own arrays:
+    the chain on a train; none for the direct reference."""
+    from tikwrc.output.runner import run
+
+    short = _train(duration=0.05)
+    assert run(short).summary["preconditioner"] == "chain"
+    assert run(short, solver="direct").summary["preconditioner"] is None

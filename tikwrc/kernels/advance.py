@@ -13,7 +13,7 @@ import taichi as ti
 from tikwrc.base.registry import SCHEMES
 from tikwrc.kernels.effects import load_effects
 from tikwrc.kernels.explicit import explicit_step
-from tikwrc.kernels.layout import ARGUMENTS, ARRAY_NAMES, PAR_DT, SHAPES
+from tikwrc.kernels.layout import ARGUMENTS, ARRAY_NAMES, BST_END, PAR_DT, SHAPES
 from tikwrc.kernels.newmark import newmark_step
 from tikwrc.kernels.packs import dims_entry, fill_packs, pack_members, pack_types
 
@@ -57,13 +57,20 @@ def step(S: ti.template(), b, s, step_index, scheme: ti.template()):
         load_effects(S, b, s, t)
 
 
+@ti.func
+def own_steps(S: ti.template(), b, step0, n_steps):
+    """How many of the launch's ``n_steps`` are sample ``b``'s own (``bst``'s end: a sweep's
+    batch advances to its longest crossing, the others stop at theirs)."""
+    return ti.max(ti.min(n_steps, ti.cast(S.bst[b, BST_END], ti.i32) - step0), 0)
+
+
 @ti.kernel
 def advance(model: ModelPack, vehicles: VehiclesPack, axles: AxlesPack, rail: RailPack, state: StatePack,
             work: WorkPack, history: HistoryPack, step0: ti.i32, n_steps: ti.i32,
             spread: ti.template(), scheme: ti.template(), modal: ti.template(), effects: ti.template(),
             linearised: ti.template(), defects: ti.template(), wide: ti.template(), chained: ti.template()):
     """Advance every sample by ``n_steps`` steps of ``scheme`` (its code in :data:`tikwrc.base.registry.SCHEMES`), the
-    first ending at ``(step0 + 1) dt``. The arrays come in one argument pack per role of
+    first ending at ``(step0 + 1) dt``; a sample stops at its own end (:func:`own_steps`). The arrays come in one argument pack per role of
     :data:`tikwrc.kernels.layout.ARGUMENTS` (:data:`PACKS`), in that order, each array flat, its
     shape in ``ipar`` (:mod:`tikwrc.kernels.packs`).
 
@@ -86,13 +93,13 @@ def advance(model: ModelPack, vehicles: VehiclesPack, axles: AxlesPack, rail: Ra
             if j == 0:
                 S = ti.static(namespace((model, vehicles, axles, rail, state, work, history), modal, effects,
                                         linearised, defects, wide, chained))
-                for s in range(n_steps):
+                for s in range(own_steps(S, b, step0, n_steps)):
                     step(S, b, s, step0 + s, scheme)
     else:
         for b in range(model.ipar[SAMPLES]):  # type: ignore[attr-defined]
             S = ti.static(namespace((model, vehicles, axles, rail, state, work, history), modal, effects,
                                     linearised, defects, wide, chained))
-            for s in range(n_steps):
+            for s in range(own_steps(S, b, step0, n_steps)):
                 step(S, b, s, step0 + s, scheme)
 
 

@@ -113,9 +113,12 @@ from tikwrc.models.defects import COSINE_DIP, FLAT, RAMP, STEP, TABLE, V_DIP  # 
 
 # per-sample scalars ``bst`` (batch, 4): the time of the first separation (−1: none yet); the
 # first and last rows of the wide band that the last factorisation's wheel terms touched
-# (tikwrc.kernels.band; before the first, 0 and the last row: all of it)
-BST_FIRST_SEPARATION, BST_FACTOR_FROM, BST_FACTOR_TO = 0, 1, 2
+# (tikwrc.kernels.band; before the first, 0 and the last row: all of it); the sample's own
+# step count, after which its launches leave it as it is (a sweep's batch runs to its longest)
+BST_FIRST_SEPARATION, BST_FACTOR_FROM, BST_FACTOR_TO, BST_END = 0, 1, 2, 3
 N_BST = 4
+#: ``BST_END`` of a sample that runs for as many steps as it is launched for
+NO_END = 2 ** 31 - 1
 
 # the history ``hist`` (batch, chunk, channels): per probe, then per recorded wheel, then the
 # per-step statistics; the channels' names are :class:`tikwrc.solve.recording.History`'s fields

@@ -33,7 +33,6 @@ from tikwrc.models.modal import is_modal
 from tikwrc.models.standards import en1990_max_frequency
 from tikwrc.models.statics import quasi_static_extremes
 from tikwrc.solve.guards import rail_scale
-from tikwrc.solve.packing import kernel_preconditioner
 from tikwrc.solve.recording import History
 
 FILTER_ORDER = 4
@@ -258,7 +257,7 @@ def summarize(model: Model, history: History, wall_time: float, solver: str, arc
         axles=system.n_axles,
         dofs=system.n_dof,
         bridge_frequencies_hz=[float(f) for f in model.frequencies],
-        preconditioner=kernel_preconditioner(system, model.settings) if solver == "cg" else None,
+        preconditioner=history.preconditioner,
         cg_iterations_mean=float(np.mean(iters)) if solver == "cg" else None,
         cg_iterations_max=int(np.max(iters)) if solver == "cg" else None,
         cg_unconverged_steps=int(np.sum(history.cg_unconverged)),

@@ -26,7 +26,7 @@ from tikwrc.models.settings import ProgressCallback, SolverSettings
 from tikwrc.models.statics import InitialState, initial_state
 from tikwrc.models.system import CoupledSystem
 from tikwrc.solve.guards import EquilibriumCheck, response_bound
-from tikwrc.solve.packing import build_arrays
+from tikwrc.solve.packing import build_arrays, kernel_preconditioner
 from tikwrc.solve.recording import History, HistorySpool, Probes, Recorder, history_fields, stack_history
 
 _log = logging.getLogger(__name__)
@@ -113,8 +113,8 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     The samples are ``system`` on each of ``profiles`` (default: the system's own), or
     ``samples``: ``system``'s model on each one's rail profile and motions (a sweep's speeds,
     checked to share everything else by the caller), each run for its own count of ``steps``
-    (default: ``settings.steps``; the batch advances to the most, a sample's history ends at its
-    own). ``parallel_samples`` runs each sample of the batch on a thread of its own (see
+    (default: ``settings.steps``; the batch's launches run to the most, each sample stopping at
+    its own end: see :func:`tikwrc.kernels.advance.own_steps`). ``parallel_samples`` runs each sample of the batch on a thread of its own (see
     :func:`tikwrc.kernels.advance.advance`). Ctrl-C between chunks stops the run and returns what
     was finished, marked ``interrupted`` where a sample had not reached its end. Histories
     larger than :data:`tikwrc.solve.recording.SPOOL_THRESHOLD` are kept on disk in
@@ -141,12 +141,13 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     total = max(ends)
     capacity = min(total, 20000)
     arrays = build_arrays(system, settings, probes, profiles, states, chunk=capacity, effects=load_effects,
-                          moving=systems if samples is not None else None)
+                          moving=systems if samples is not None else None, ends=ends)
     device = KernelArrays(arrays, arch)
     packs = pack_arguments(device.arrays)
     # a wide band's kernels are compiled for its half-bandwidth (tikwrc.kernels.band)
     wide = int(arrays["bkm"].shape[2] - 1) if is_wide(system.bridge) else 0
     chained = bool(arrays["ipar"][L.IPAR_N_GROUPS] > 0)  # the exact solve (tikwrc.kernels.chain)
+    preconditioner = kernel_preconditioner(arrays, settings)
 
     spool = HistorySpool(probes, total + 1, len(profiles), folder=spool_folder)
     for i, (s_i, st) in enumerate(zip(systems, states)):
@@ -208,10 +209,11 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
         reached = min(done, ends[i])
         t = np.arange(reached + 1) * settings.dt
         merged = spool.fields(i, reached + 1)
-        # a separation in the steps the batch ran beyond this sample's end is not its own
+        # (the kernel stops a sample at its end: no separation after t[-1] is its own)
         sep = float(first_sep[i]) if 0.0 <= first_sep[i] <= t[-1] * (1.0 + 1e-12) else None
         history = stack_history(t, probes, merged, sep, interrupted and done < ends[i], chunks=tuple(timings),
                                 diverged=diverged[i])
         histories.append(dataclasses.replace(history, equilibrium_residual_max=max(residuals[i], default=None),
-                                             load_effects=envelopes[i] if envelopes is not None else None))
+                                             load_effects=envelopes[i] if envelopes is not None else None,
+                                             preconditioner=preconditioner))
     return histories

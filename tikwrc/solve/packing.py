@@ -81,11 +81,13 @@ def _pad(a: np.ndarray, dtype) -> np.ndarray:
 def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes,
                  profiles: Sequence[Profile], states: Sequence[InitialState],
                  chunk: int, effects: bool = False,
-                 moving: Sequence[CoupledSystem] | None = None) -> dict[str, np.ndarray]:
+                 moving: Sequence[CoupledSystem] | None = None,
+                 ends: Sequence[int] | None = None) -> dict[str, np.ndarray]:
     """Every kernel array as numpy, for a batch of ``len(profiles)`` samples; with ``effects``
     the element matrices (of the FE beam: a modal bridge's too) and the load effects' extremes.
     ``moving``: each sample's system where their motions differ (a sweep's speeds: the same
-    model otherwise); None: every sample moves as ``system``."""
+    model otherwise); None: every sample moves as ``system``. ``ends``: each sample's step
+    count, past which the kernel leaves it as it is (None: each runs every step launched)."""
     beam = system.bridge
     nb, n = system.n_beam, system.n_dof
     batch = len(profiles)
@@ -183,6 +185,7 @@ def build_arrays(system: CoupledSystem, settings: SolverSettings, probes: Probes
     bst = np.zeros((batch, L.N_BST))
     bst[:, L.BST_FIRST_SEPARATION] = -1.0
     bst[:, L.BST_FACTOR_FROM], bst[:, L.BST_FACTOR_TO] = 0.0, nb  # the first factorisation: every row
+    bst[:, L.BST_END] = L.NO_END if ends is None else ends
     n_ch = L.history_channels(*counts)
     if (len(probes.moment_ends) or len(probes.shear_ends)) and not effects:
         raise ValueError("moment and shear probes are recovered with the load effects (effects=True)")
@@ -235,15 +238,13 @@ def _preconditioner_name(settings: SolverSettings, chains: Chains | None) -> str
     return "sgs" if settings.preconditioner == "chain" and chains is None else settings.preconditioner
 
 
-def kernel_preconditioner(system: CoupledSystem, settings: SolverSettings) -> str | None:
-    """What the kernel's steps run on (the summary's ``preconditioner``): "chain", "sgs" or
-    "jacobi"; None for an explicit scheme, which solves no system."""
+def kernel_preconditioner(arrays: dict[str, np.ndarray], settings: SolverSettings) -> str | None:
+    """What the kernel's steps run on, read from its arrays (:func:`build_arrays`): "chain",
+    "sgs" or "jacobi"; None for an explicit scheme, which solves no system."""
     if SCHEMES[settings.scheme].explicit:
         return None
-    a0, a1, *_ = settings.newmark.constants(settings.dt)
-    a0_mass = a0 * settings.newmark.mass_scale
-    blocks = preconditioner_blocks(system, a0_mass, a1)
-    return _preconditioner_name(settings, elimination_chains(system, settings, a0_mass, a1, blocks))
+    code = int(arrays["ipar"][L.IPAR_PRECOND])
+    return next(name for name, choice in PRECONDITIONERS.items() if choice.code == code)
 
 
 def _chain_arrays(chains: Chains | None, system: CoupledSystem, batch: int) -> dict[str, np.ndarray]:

@@ -117,6 +117,10 @@ class History:
     chunks: tuple[tuple[int, float], ...] = ()
     #: why the run was stopped as diverged (see :mod:`tikwrc.solve.guards`), None if it was not
     diverged: str | None = None
+    #: what the kernel's steps ran on ("chain", "sgs", "jacobi"; see
+    #: :func:`tikwrc.solve.packing.kernel_preconditioner`); None for the direct solver and an
+    #: explicit scheme
+    preconditioner: str | None = None
     #: the largest relative residual of the assembled equation of motion at the ends of the
     #: kernel launches (see :class:`tikwrc.solve.guards.EquilibriumCheck`); None where not checked
     equilibrium_residual_max: float | None = None
