@@ -78,6 +78,37 @@ def test_a_flat_array_is_indexed_in_its_shape():
     pick(values.reshape(-1), dims, picks, out)
     assert out.tolist() == [values[tuple(p)] + shape[2] for p in picks]
 
+    @ti.kernel
+    def pick_static(flat: ti.types.ndarray(dtype=ti.f64, ndim=1), table: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                    at: ti.types.ndarray(dtype=ti.i32, ndim=2), result: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for _ in range(1):  # the last two extents known when compiled: constant strides (35, 7)
+            views = ti.static((FlatArray(flat, table, 0, 3, (None, 5, 7)),))
+            for n in range(at.shape[0]):
+                result[n] = views[0][at[n, 0], at[n, 1], at[n, 2]]
+
+    pick_static(values.reshape(-1), dims, picks, out)
+    assert out.tolist() == [values[tuple(p)] for p in picks]
+
+
+@pytest.mark.parametrize("wide, linearised, chained", [(0, False, False), (0, True, True), (13, False, False)])
+def test_a_packing_that_disagrees_with_the_compiled_extents_is_refused(wide, linearised, chained):
+    """Each kernel variant is compiled for its tables' columns (layout.static_extents); the
+    driver's arrays are held to them, and an array of another shape is refused by name."""
+    from tikwrc.kernels.packs import check_extents
+
+    width = wide + 1 if wide else 4
+    arrays = {"bkm": np.zeros((4, 30, width)), "fac": np.zeros((2, 30 + width - 1, width)),
+              "delta": np.zeros((2, 34, L.N_DELTA_CHAINED) if chained else (2, 30, width)),
+              "axw": np.zeros((2, 6, L.N_AXW if linearised else L.N_AXW_LINEAR)), "axs": np.zeros((2, 6, L.N_AXS)),
+              "axi": np.zeros((6, L.N_AXI)), "axf": np.zeros((6, L.N_AXF)), "gwork": np.zeros((2, 1, L.N_GW)),
+              "gint": np.zeros((1, L.N_GI)), "edof": np.zeros((15, 4)), "egeo": np.zeros((15, 2)),
+              "rayleigh": np.zeros((30, 2)), "vval": np.zeros((9, 4)), "bst": np.zeros((2, L.N_BST))}
+    static = L.static_extents(wide, linearised, chained)
+    check_extents(arrays, static)
+    arrays["axw"] = np.zeros((2, 6, L.N_AXW_LINEAR if linearised else L.N_AXW))
+    with pytest.raises(ValueError, match=r"kernel array axw: shape \(2, 6,"):
+        check_extents(arrays, static)
+
 
 @pytest.mark.parametrize("scheme", ["newmark", "zhai"])
 def test_the_driver_fills_every_array_of_the_table_with_its_dtype_and_rank(scheme):

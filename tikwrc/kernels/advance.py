@@ -13,7 +13,7 @@ import taichi as ti
 from tikwrc.base.registry import SCHEMES
 from tikwrc.kernels.effects import load_effects
 from tikwrc.kernels.explicit import explicit_step
-from tikwrc.kernels.layout import ARGUMENTS, ARRAY_NAMES, BST_END, PAR_DT, SHAPES
+from tikwrc.kernels.layout import ARGUMENTS, ARRAY_NAMES, BST_END, PAR_DT, SHAPES, static_extents
 from tikwrc.kernels.newmark import newmark_step
 from tikwrc.kernels.packs import dims_entry, fill_packs, pack_members, pack_types
 
@@ -41,7 +41,8 @@ def namespace(packs, modal, effects, linearised, defects, wide, chained=False) -
     """The kernel functions' ``S`` from the argument packs (called at compile time, inside the
     samples' loop: :func:`tikwrc.kernels.packs.pack_members`)."""
     return Arrays(modal=modal, effects=effects, linearised=linearised, defects=defects,  # type: ignore[call-arg]
-                  wide=wide, chained=chained, **pack_members(packs, ARGUMENTS, SHAPES))
+                  wide=wide, chained=chained,
+                  **pack_members(packs, ARGUMENTS, SHAPES, static_extents(wide, linearised, chained)))
 
 
 @ti.func

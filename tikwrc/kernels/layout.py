@@ -109,6 +109,7 @@ N_DELTA_CHAINED = 8
 # the local defects ``dft`` (n + points, 6: a row per rail defect and per wheel flat, then the
 # tabulated defects' points), shared by the batch (tikwrc.models.defects.Defects.kernel_table)
 PROFILE_SINES, PROFILE_GRID = 0, 1
+from tikwrc.models.beam import BANDWIDTH as BEAM_BANDWIDTH  # noqa: E402
 from tikwrc.models.defects import COSINE_DIP, FLAT, RAMP, STEP, TABLE, V_DIP  # noqa: E402,F401  (the kernels read them here)
 
 # per-sample scalars ``bst`` (batch, 4): the time of the first separation (−1: none yet); the
@@ -248,6 +249,21 @@ ARGUMENTS: dict[str, dict[str, tuple[str, int]]] = {
              "psi": (F64, 3), "eload": (F64, 3), "wfe": (F64, 2), "gwork": (F64, 3)},
     "history": {"hist": (F64, 3), "env": (F64, 4)},
 }
+
+
+def static_extents(wide: int, linearised: bool, chained: bool) -> dict[str, tuple[int | None, ...]]:
+    """The extents of the tables that a kernel variant knows when it is compiled (None: read at
+    run time; see :class:`tikwrc.kernels.packs.FlatArray`): the bands' width (``wide`` + 1, or
+    the beam's 4), the axles' and groups' columns. The driver holds the arrays to them
+    (:func:`tikwrc.kernels.packs.check_extents`)."""
+    width = wide + 1 if wide else BEAM_BANDWIDTH + 1
+    return {"bkm": (4, None, width), "fac": (None, None, width),
+            "delta": (None, None, N_DELTA_CHAINED if chained else width),
+            "axw": (None, None, N_AXW if linearised else N_AXW_LINEAR), "axs": (None, None, N_AXS),
+            "axi": (None, N_AXI), "axf": (None, N_AXF), "gwork": (None, None, N_GW), "gint": (None, N_GI),
+            "edof": (None, 4), "egeo": (None, 2), "rayleigh": (None, 2), "vval": (None, 4), "bst": (None, N_BST)}
+
+
 #: every array's name, role by role
 ARRAY_NAMES = tuple(name for members in ARGUMENTS.values() for name in members)
 #: the arrays' shapes (tikwrc.kernels.packs: the kernel takes every array flat) follow the

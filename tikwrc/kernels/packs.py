@@ -19,6 +19,8 @@ an array an atomic operation, demoted to a plain one only where it can prove the
 parallel loop's own, which a flat index is not (the flagship's last update of v: 75 → 33 µs).
 """
 
+from typing import Any
+
 import numpy as np
 import taichi as ti
 from taichi.lang import impl
@@ -59,22 +61,33 @@ def fill_packs(types: dict, arguments: Arguments, arrays: dict) -> dict:
     return {role: types[role](**{name: arrays[name] for name in members}) for role, members in arguments.items()}
 
 
+#: an array's extents known when the kernel is compiled (None: read at run time), by axis
+Extents = tuple[int | None, ...]
+
+
 class FlatArray:
     """A flat ndarray indexed in its shape: ``A[i, j, k]`` is ``A[(i d1 + j) d2 + k]``, the
     strides read from the ``dims`` table (at ``dims[start + MAX_RANK row + axis]``) into locals
-    once, where the namespace is built."""
+    once, where the namespace is built. Where the extents after an axis are all known when the
+    kernel is compiled (``static``), that axis's stride is a constant: the compiler folds it into
+    the address (an element's row of a table of 4 columns, ``4 i + k``), which saves the
+    multiplications and the registers that hold the strides in the kernels' loops."""
 
-    def __init__(self, array, dims, start: int, rank: int):
+    def __init__(self, array, dims, start: int, rank: int, static: Extents | None = None):
         self.array = array
         self.rank = rank
         self._dims = dims
         self._start = start
         strides = []
-        stride = None
+        stride: Any = 1  # an int while the extents are known, then a Taichi expression
         for axis in range(rank - 1, 0, -1):  # the stride of axis k − 1 is d_k … d_{rank−1}
-            extent = impl.subscript(None, dims, start + axis)
-            stride = extent if stride is None else stride * extent
-            strides.append(impl.expr_init(stride))
+            known = None if static is None else static[axis]
+            extent = known if known is not None else impl.subscript(None, dims, start + axis)
+            if isinstance(stride, int) and isinstance(extent, int):
+                stride = stride * extent
+            else:
+                stride = impl.expr_init(extent if isinstance(stride, int) and stride == 1 else stride * extent)
+            strides.append(stride)
         self.strides = tuple(reversed(strides))
 
     @property
@@ -92,16 +105,31 @@ class FlatArray:
         return impl.subscript(None, self.array, flat)
 
 
-def pack_members(packs, arguments: Arguments, shapes: tuple[str, int]) -> dict:
+def pack_members(packs, arguments: Arguments, shapes: tuple[str, int],
+                 static: dict[str, Extents] | None = None) -> dict:
     """Every array of the kernel's ``packs`` (its pack arguments, in the roles' order) by name
     as a :class:`FlatArray`; ``shapes``: the integer array holding ``dims`` and where it starts
-    (:func:`with_dims`). Called at compile time inside the kernel's parallel loop (in
-    ``ti.static``), so that the strides are that loop's locals: a local of the kernel's outer
-    scope would reach the loop as a global temporary, read from memory at every use."""
+    (:func:`with_dims`); ``static``: the extents of some arrays known at compile time (which
+    :func:`check_extents` holds the arrays to). Called at compile time inside the kernel's
+    parallel loop (in ``ti.static``), so that the strides are that loop's locals: a local of the
+    kernel's outer scope would reach the loop as a global temporary, read from memory at every
+    use."""
     raw = {name: getattr(pack, name) for pack, role in zip(packs, arguments) for name in arguments[role]}
     table, start = shapes
-    return {name: FlatArray(raw[name], raw[table], start + MAX_RANK * row, rank)
+    static = static or {}
+    return {name: FlatArray(raw[name], raw[table], start + MAX_RANK * row, rank, static.get(name))
             for row, (name, rank) in enumerate(_ranks(arguments))}
+
+
+def check_extents(arrays: dict[str, np.ndarray], static: dict[str, Extents]) -> None:
+    """Raise ValueError where an array's shape is not the one a kernel variant is compiled for
+    (a packing that disagrees with the layout: indexed in the wrong shape, it would be read
+    wrong, silently)."""
+    for name, extents in static.items():
+        shape = arrays[name].shape
+        if len(shape) != len(extents) or any(e is not None and e != d for e, d in zip(extents, shape)):
+            raise ValueError(f"kernel array {name}: shape {shape}, the kernel is compiled for {extents} "
+                             f"(None: any)")
 
 
 def with_dims(arguments: Arguments, arrays: dict[str, np.ndarray], shapes: tuple[str, int]) -> np.ndarray:
@@ -120,5 +148,5 @@ def dims_entry(arguments: Arguments, shapes: tuple[str, int], name: str, axis: i
     return shapes[1] + MAX_RANK * row + axis
 
 
-__all__ = ["DTYPES", "FlatArray", "MAX_RANK", "array_dims", "dims_entry", "fill_packs", "pack_members",
-           "pack_types", "with_dims"]
+__all__ = ["DTYPES", "Extents", "FlatArray", "MAX_RANK", "array_dims", "check_extents", "dims_entry", "fill_packs",
+           "pack_members", "pack_types", "with_dims"]

@@ -122,6 +122,7 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     kernels advance.
     """
     from tikwrc.kernels.advance import advance, pack_arguments
+    from tikwrc.kernels.packs import check_extents
     from tikwrc.runtime import require
 
     arch = require()
@@ -147,6 +148,8 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
     # a wide band's kernels are compiled for its half-bandwidth (tikwrc.kernels.band)
     wide = int(arrays["bkm"].shape[2] - 1) if is_wide(system.bridge) else 0
     chained = bool(arrays["ipar"][L.IPAR_N_GROUPS] > 0)  # the exact solve (tikwrc.kernels.chain)
+    linearised = system.nonlinear_contact or system.damped_contact
+    check_extents(arrays, L.static_extents(wide, linearised, chained))
     preconditioner = kernel_preconditioner(arrays, settings)
 
     spool = HistorySpool(probes, total + 1, len(profiles), folder=spool_folder)
@@ -166,7 +169,7 @@ def simulate(system: CoupledSystem, settings: SolverSettings, probes: Probes,
             started = time.perf_counter()
             advance(**packs, step0=done, n_steps=chunk, spread=parallel_samples,
                     scheme=SCHEMES[settings.scheme].code, modal=modal, effects=load_effects,
-                    linearised=system.nonlinear_contact or system.damped_contact, defects=bool(system.defects),
+                    linearised=linearised, defects=bool(system.defects),
                     wide=wide, chained=chained)
             rows = device.read("hist")[:, :chunk]
             elapsed = time.perf_counter() - started
