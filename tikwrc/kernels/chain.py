@@ -487,12 +487,12 @@ def chain_factor_and_forward(S: ti.template(), b, rhs: ti.template()):
                               [c[2, 0] - l2 * c[0, 0], c[2, 1] - l2 * c[0, 1]],
                               [c[3, 0] - l3 * c[0, 0], c[3, 1] - l3 * c[0, 1]],
                               [c_next[0], c_next[1]]])
-                y3 = y2
-                y2 = y1
-                y1 = yi
                 i += 1
-                if same >= 3:  # settled: the forward sweep alone from here
+                if same >= 3:  # settled: the forward sweep alone from here, from the last three values
                     refactoring = 0
+                    y1 = rhs[b, i - 1]
+                    y2 = rhs[b, i - 2]
+                    y3 = rhs[b, i - 3]
                     break
         else:
             if same < 3:
