@@ -15,7 +15,8 @@ one more band product, of ``a_n``, folded into the predictor's loop.
 Newmark (Bathe's constants) solves ``K̂ u_{n+1} = F_{n+1} + H`` with
 ``H = M(a0 u + a2 v + a3 a) + C(a1 u + a4 v + a5 a)``. From the predictor ``x0`` the residual
 needs no separate H: ``K̂ x0 − H = K x0 + M s_M + C s_C`` with ``s_M = a0 (x0 − u) − a2 v − a3 a``
-and ``s_C = a1 (x0 − u) − a4 v − a5 a`` — two band products (the beam's Rayleigh C folded in),
+and ``s_C = a1 (x0 − u) − a4 v − a5 a``, which are ``a`` and ``v + dt a`` (:func:`predict`) — two
+band products (the beam's Rayleigh C folded in),
 where forming H and then ``K̂ x0`` would take three. Then ``a_{n+1} = a0 (u_{n+1} − u_n) −
 a2 v_n − a3 a_n`` and ``v_{n+1} = v_n + a6 a_n + a7 a_{n+1}``.
 """
@@ -56,11 +57,8 @@ from tikwrc.kernels.layout import (
     IPAR_NV,
     IPAR_TRACK_CHANNEL,
     PAR_A0,
-    PAR_A1,
     PAR_A2,
     PAR_A3,
-    PAR_A4,
-    PAR_A5,
     PAR_A6,
     PAR_A7,
     PAR_DT,
@@ -120,15 +118,18 @@ def hht_carry(S: ti.template(), b, row, mass_times_a):
 
 
 #: the predictor's constants, read from ``par`` once per step
-Predictor = ti.types.struct(dt=ti.f64, a0=ti.f64, a1=ti.f64, a2=ti.f64, a3=ti.f64, a4=ti.f64, a5=ti.f64,
-                            mass_scale=ti.f64)
+Predictor = ti.types.struct(dt=ti.f64, mass_scale=ti.f64)
 
 
 @ti.func
 def predict(S: ti.template(), b, i, constants, hht: ti.template()):
     """Row ``i``'s predictor ``x0 = u + dt v + dt²/2 a`` (stored in ``S.x``), its ``s_M`` (scaled
     by 1/(1+α) for HHT-α) and ``s_C``; returns those, ``a_n`` and the row's terms of the stopping
-    test's norms of ``x0 − u`` and ``x0``. ``constants``: a :data:`Predictor`."""
+    test's norms of ``x0 − u`` and ``x0``. ``constants``: a :data:`Predictor`.
+
+    With Newmark's constants (``a0 dt = a2``, ``a0 dt²/2 = a3 + 1``, ``a1 dt = a4 + 1``,
+    ``a1 dt²/2 = a5 + dt``), ``s_M = a0 (x0 − u) − a2 v − a3 a`` is ``a`` and ``s_C`` is
+    ``v + dt a``: computed so, without the cancellation of the terms of order v/dt."""
     dt = constants.dt
     u = S.u[b, i]
     v = S.v[b, i]
@@ -136,10 +137,10 @@ def predict(S: ti.template(), b, i, constants, hht: ti.template()):
     x = u + dt * v + 0.5 * dt * dt * a
     S.x[b, i] = x
     w = S.dweight[i]
-    s_m = constants.a0 * (x - u) - constants.a2 * v - constants.a3 * a
+    s_m = a
     if ti.static(hht):
         s_m *= constants.mass_scale
-    s_c = constants.a1 * (x - u) - constants.a4 * v - constants.a5 * a
+    s_c = v + dt * a
     return x, s_m, s_c, a, w * (x - u) * (x - u), w * x * x
 
 
@@ -155,8 +156,7 @@ def predictor_residual(S: ti.template(), b, hht: ti.template()):
     """
     nb = S.ipar[IPAR_NB]
     n = nb + S.ipar[IPAR_NV]
-    constants = Predictor(dt=S.par[PAR_DT], a0=S.par[PAR_A0], a1=S.par[PAR_A1], a2=S.par[PAR_A2],
-                          a3=S.par[PAR_A3], a4=S.par[PAR_A4], a5=S.par[PAR_A5], mass_scale=S.par[PAR_MSCALE])
+    constants = Predictor(dt=S.par[PAR_DT], mass_scale=S.par[PAR_MSCALE])
     increment2 = 0.0
     total2 = 0.0
     s1 = 0.0
