@@ -206,9 +206,10 @@ def test_a_speed_built_like_another_is_the_speed_built_alone():
     assert np.array_equal(like.system.axle_positions(1.0), alone.system.axle_positions(1.0))
 
 
-def test_ctrl_c_in_a_batch_keeps_the_rows_of_the_batch_before(monkeypatch, tmp_path):
+@pytest.mark.parametrize("stop", [KeyboardInterrupt, SweepError])
+def test_ctrl_c_in_a_batch_keeps_the_rows_of_the_batch_before(monkeypatch, tmp_path, stop):
     """Batches run in turn, each one's summaries computed in a forked child while the next one
-    runs: a Ctrl-C while the second batch starts keeps the first batch's rows."""
+    runs: a Ctrl-C (or an error) while the second batch starts keeps the first batch's rows."""
     import tikwrc.studies.sweep as sweep
 
     started = []
@@ -217,7 +218,7 @@ def test_ctrl_c_in_a_batch_keeps_the_rows_of_the_batch_before(monkeypatch, tmp_p
     def start(*args, **kwargs):
         started.append(args[2])
         if len(started) == 2:
-            raise KeyboardInterrupt
+            raise stop("the scenario changed") if stop is SweepError else stop
         return real(*args, **kwargs)
 
     forks = []
@@ -230,9 +231,13 @@ def test_ctrl_c_in_a_batch_keeps_the_rows_of_the_batch_before(monkeypatch, tmp_p
     monkeypatch.setattr(sweep, "start_speeds", start)
     monkeypatch.setattr(sweep, "Forked", Recorded)
     plan = sweep.SweepPlan(scenario=str(SCENARIOS / "two_mass.toml"), overrides=(), speeds=(20.0, 25.0, 30.0, 35.0))
-    rows, interrupted = sweep.run_sweep(plan, tmp_path, 1, batch=2)
-    assert interrupted and started == [(20.0, 25.0), (30.0, 35.0)]
+    if stop is SweepError:
+        with pytest.raises(SweepError, match="changed"):
+            sweep.run_sweep(plan, tmp_path, 1, batch=2)
+    else:
+        rows, interrupted = sweep.run_sweep(plan, tmp_path, 1, batch=2)
+        assert interrupted and sorted(rows) == [0, 1]
+    assert started == [(20.0, 25.0), (30.0, 35.0)]
     assert forks == [sys.platform.startswith("linux")]  # the first batch's summaries: in a child on Linux
-    assert sorted(rows) == [0, 1]
     written = _rows(tmp_path / "sweep.csv")
     assert [float(r[0]) for r in written[1:]] == [20.0, 25.0]

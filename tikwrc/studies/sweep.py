@@ -319,7 +319,7 @@ def _run_in_turn(tasks: Sequence[Task], keep_all: Callable[[list[tuple[int, dict
     while this process builds and runs the next batch, and the last batch's are shared between
     a child and this process: so a batch's serial work takes the core its neighbour's serial
     work leaves idle. Where nothing is forked, each batch's summaries are computed here in
-    turn. Ctrl-C keeps the rows of the batch before the one it stopped."""
+    turn. Ctrl-C, or an error, keeps the rows of the batch before the one it stopped."""
     waiting: tuple[tuple[int, ...], SpeedBatch, Forked] | None = None
 
     def collect() -> None:
@@ -333,8 +333,8 @@ def _run_in_turn(tasks: Sequence[Task], keep_all: Callable[[list[tuple[int, dict
         for n, task in enumerate(tasks):
             try:
                 indices, batch = _start_task(task)
-            except KeyboardInterrupt:
-                collect()  # the batch before had ended: its rows are kept
+            except BaseException:  # Ctrl-C, or an error: the batch before had ended, its rows are kept
+                collect()
                 raise
             collect()
             if not batch.pending():
