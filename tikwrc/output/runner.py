@@ -96,22 +96,22 @@ class BatchRun:
         """Sample ``k``'s ``summary.json`` dictionary (see :func:`tikwrc.output.results.summarize`)."""
         return summarize(self.models[k], self.histories[k], self.wall, self.label, self.arch)
 
-    def results(self, summaries: Sequence[dict] | None = None) -> list[Result]:
-        """Each model's :class:`Result`, with ``summaries`` where given (else summarised here)."""
-        summaries = [self.summary(k) for k in range(len(self.models))] if summaries is None else summaries
-        return [Result(model=model, history=history, summary=summary, timings={"run": self.wall})
-                for model, history, summary in zip(self.models, self.histories, summaries)]
+    def results(self) -> list[Result]:
+        """Each model's :class:`Result`, summarised here."""
+        return [Result(model=model, history=history, summary=self.summary(k), timings={"run": self.wall})
+                for k, (model, history) in enumerate(zip(self.models, self.histories))]
 
 
 @pinned
 def launch_batch(models: Sequence[Model], arch: str | None = None,
-              progress: ProgressCallback | None = None) -> BatchRun:
+                 progress: ProgressCallback | None = None) -> BatchRun:
     """Run ``models`` as one batch of the Taichi kernel, a thread a sample: one scenario at
     several speeds (a sweep's), the same model otherwise — the caller makes sure of that; here
     the solver settings (but the step count), the DOFs, axles and motions are checked. Each
-    model runs its own steps (each stops at its end, the batch at the last); an interrupted one's history is
-    marked so where it had not reached its end. The summaries are left to the caller
-    (:meth:`BatchRun.results`), which may compute them elsewhere meanwhile."""
+    model runs its own steps (each stops at its end, the batch at the last); an interrupted
+    one's history is marked so where it had not reached its end. The summaries are left to the
+    caller (:meth:`BatchRun.summary`, :meth:`BatchRun.results`), which may compute them
+    elsewhere meanwhile."""
     from tikwrc import runtime
     from tikwrc.solve.driver import simulate
 

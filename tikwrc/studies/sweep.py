@@ -298,8 +298,7 @@ Task = tuple[tuple[int, ...], str, tuple[str, ...], tuple[float, ...], str, str,
 
 def _start_task(task: Task) -> tuple[tuple[int, ...], SpeedBatch]:
     """A batch of speeds started (:func:`start_speeds`), with its speeds' indices."""
-    indices, path, overrides, speeds, arch, scenario_digest, threads = task
-    return indices, start_speeds(path, overrides, speeds, arch, scenario_digest, threads)
+    return task[0], start_speeds(*task[1:])
 
 
 def _indexed(indices: tuple[int, ...], rows: list[dict | None], interrupted: bool
@@ -308,9 +307,9 @@ def _indexed(indices: tuple[int, ...], rows: list[dict | None], interrupted: boo
 
 
 def _run_task(task: Task) -> tuple[list[tuple[int, dict]], bool]:
-    """A batch of speeds: its rows by speed index, and whether Ctrl-C stopped it."""
-    indices, batch = _start_task(task)
-    return _indexed(indices, *batch.rows(batch.summaries()))
+    """A batch of speeds (:func:`run_speeds`): its rows by speed index, and whether Ctrl-C
+    stopped it."""
+    return _indexed(task[0], *run_speeds(*task[1:]))
 
 
 def _run_in_turn(tasks: Sequence[Task], keep_all: Callable[[list[tuple[int, dict]], bool], None]) -> None:
