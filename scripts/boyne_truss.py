@@ -34,6 +34,9 @@ HEIGHT_END, HEIGHT_MID = 7.0, 10.0
 STRINGER_ELEMENTS = 4
 E, NU, DENSITY, STEEL_FACTOR = 2.05e11, 0.3, 7850.0, 1.10
 TARGET_FREQUENCY, TARGET_MASS = 3.14, 275e3
+#: significant digits of the calibrated scale factor: the first vertical mode then lies within
+#: 1e-8 Hz of the target, and the eigen solver's round-off (about 1e-15) cannot change them
+SCALE_DIGITS = 9
 #: assumed sections before calibration (A m², Iy, Iz, J m⁴); "scaled" ones take the factor
 SECTIONS = {
     "top_chord": (0.040, 2.3e-3, 2.3e-3, 1.2e-3, True),
@@ -198,11 +201,14 @@ def calibrate() -> tuple[float, float, Frame]:
 
     a, b = 0.8, 1.2
     fa, fb = error(a), error(b)
-    for _ in range(30):  # secant
+    for _ in range(50):  # secant, to the eigen solver's round-off
+        if fb == 0.0 or fb == fa or abs(b - a) <= 4.0 * np.finfo(float).eps * abs(b):
+            break
         c = b - fb * (b - a) / (fb - fa)
         a, fa, b, fb = b, fb, c, error(c)
-        if abs(fb) < 1e-9:
-            break
+    # LAPACK's last digits differ between machines and thread counts: the factor is rounded to
+    # SCALE_DIGITS, far above them, so the file written is the same wherever it is generated
+    b = float(f"{b:.{SCALE_DIGITS}g}")
     deck = deck_for(b)
     if deck < 0.0:
         raise SystemExit(f"the members alone weigh more than {TARGET_MASS / 1e3:g} t: lighten the sections")
