@@ -133,6 +133,39 @@ def test_quasi_static_reference_of_one_force():
     assert summary["daf"] == pytest.approx(summary["midspan_displacement_min"] / summary["static_midspan_displacement"])
 
 
+def test_brent_minima_find_each_functions_minimum_side_by_side():
+    from tikwrc.models.statics import brent_minima
+
+    centre = np.array([0.3, 0.7, 0.5, 0.0, 0.25])
+    calls = []
+
+    def f(t):  # a parabola, a kink, a quartic, a monotone line (minimum at the end), a cosine
+        calls.append(t.copy())
+        return np.array([(t[0] - centre[0]) ** 2 + 1.0, 2.0 * abs(t[1] - centre[1]) - 3.0, (t[2] - centre[2]) ** 4,
+                         t[3] + 0.1, -np.cos(2.0 * np.pi * (t[4] - centre[4]))])
+
+    lo, hi = np.zeros(5), np.ones(5)
+    found = brent_minima(f, lo, hi, np.full(5, 1e-10))
+    # each abscissa within its tolerance plus √ε times its distance from lo: the kink's and
+    # the line's values off by their slope times that (first order), the smooth ones' by its
+    # square (second order: round-off)
+    reach = 1e-10 + np.sqrt(np.finfo(float).eps) * centre
+    error = found - np.array([1.0, -3.0, 0.0, 0.1, -1.0])
+    assert np.all(error >= -1e-15), error  # never below the true minimum (but round-off)
+    assert error[1] <= 2.0 * reach[1] and error[3] <= 1.0 * reach[3], error
+    assert np.all(error[[0, 2, 4]] <= 1e-15), error
+    # each search, alone or side by side, is scipy's fminbound on its function: the same value
+    # after as many evaluations (the cosine's 10 against golden section's 45)
+    from scipy.optimize import fminbound
+
+    for i in range(5):
+        calls.clear()
+        alone = brent_minima(lambda t, i=i: f(np.full(5, t[0]))[i:i + 1], lo[:1], hi[:1], np.full(1, 1e-10))
+        evaluations = len(calls)
+        _, value, _, count = fminbound(lambda x, i=i: f(np.full(5, x))[i], 0.0, 1.0, xtol=1e-10, full_output=True)
+        assert (found[i], alone[0], evaluations) == (value, value, count), i
+
+
 def test_rayleigh_damping_gives_the_requested_ratio():
     """Free vibration after a force has crossed a 2 %-damped span decays at ζ = 0.02 (log decrement)."""
     bridge = dict(spans=[25.0], E=2.87e9, I=2.9, mass_per_length=2303.0, elements_per_span=20, damping_ratio=0.02)

@@ -32,12 +32,15 @@ def test_grid_is_inclusive():
 @pytest.fixture(scope="module", autouse=True)
 def forked_summaries():
     """The batches' summaries in forked children (tikwrc.base.forked), as in a process of one
-    Python thread: a test before may have left an idle one (Dask's offload thread), after which
-    tikwrc forks nothing and these tests would not see that path."""
+    Python thread (a test before may have left an idle one, Dask's offload thread, after which
+    tikwrc forks nothing) with summaries slow enough to be worth a fork: else these tests would
+    not see that path."""
     import tikwrc.base.forked
+    import tikwrc.studies.sweep
 
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(tikwrc.base.forked.threading, "active_count", lambda: 1)
+        patch.setattr(tikwrc.studies.sweep, "FORK_MINIMUM_SECONDS", 0.0)  # these models' summaries are quick
         yield
 
 
@@ -204,6 +207,38 @@ def test_a_speed_built_like_another_is_the_speed_built_alone():
     assert np.array_equal(like.frequencies, alone.frequencies)
     assert like.settings == alone.settings and like.warnings == alone.warnings
     assert np.array_equal(like.system.axle_positions(1.0), alone.system.axle_positions(1.0))
+
+
+class _QuickBatch:
+    """A batch whose four summaries take no time (tikwrc.studies.sweep.SpeedBatch's interface)."""
+
+    def pending(self):
+        return [0, 1, 2, 3]
+
+    def summaries(self, part=slice(None)):
+        return [{"speed": k} for k in self.pending()[part]]
+
+
+@pytest.mark.parametrize("last", [False, True])
+@pytest.mark.parametrize("minimum", [0.0, float("inf")])
+def test_a_batchs_summaries_are_forked_only_where_worth_it(monkeypatch, minimum, last):
+    import tikwrc.studies.sweep as sweep
+
+    forks = []
+
+    class Recorded(sweep.Forked):
+        def __init__(self, *args):
+            super().__init__(*args)
+            forks.append(args[1])
+
+    monkeypatch.setattr(sweep, "Forked", Recorded)
+    monkeypatch.setattr(sweep, "FORK_MINIMUM_SECONDS", minimum)
+    summaries = sweep._start_summaries(_QuickBatch(), last)
+    assert summaries.result() == [{"speed": k} for k in range(4)]  # in order, wherever made
+    # the first is made here and timed: a fork for the rest (on the last batch, its second half)
+    # only where that took the minimum
+    expected = [] if minimum > 0.0 else [slice(2, None) if last else slice(1, None)]
+    assert forks == (expected if sys.platform.startswith("linux") else [])
 
 
 @pytest.mark.parametrize("stop", [KeyboardInterrupt, SweepError])

@@ -26,6 +26,10 @@ NEWTON_TOLERANCE = 1e-12
 NEWTON_MAX_ITERATIONS = 100
 #: axle positions per block of the quasi-static sums (bounds their temporary arrays)
 INFLUENCE_CHUNK = 50_000
+#: the quasi-static extremes' searches stop where the abscissa fixes the value to this fraction
+#: of the probe's peak deflection (the steepest change over a step beside the extreme bounding
+#: the slope), or to 1e-9 of the interval, whichever is coarser
+EXTREME_TOLERANCE = 1e-12
 
 
 class StaticError(TikwrcError, ValueError):
@@ -175,72 +179,147 @@ def influence_vectors(system: CoupledSystem, x_probes: np.ndarray) -> np.ndarray
     return np.ascontiguousarray(g)
 
 
+@dataclass(frozen=True)
+class InfluencePlan:
+    """The probes' influence lines arranged for :func:`quasi_static_displacement`: the beam
+    that carries the loads, the lines as its DOF values (DOFs, probes) and the probes grouped by
+    the x extent (m) outside which their lines are negligible."""
+
+    carrier: Bridge
+    lines: np.ndarray
+    groups: tuple[tuple[float, float, tuple[int, ...]], ...]
+
+    def only(self, probe: int) -> InfluencePlan:
+        """The plan of probe ``probe`` alone (its column 0)."""
+        return InfluencePlan(self.carrier, self.lines[:, probe:probe + 1],
+                             tuple((lo, hi, (0,)) for lo, hi, probes in self.groups if probe in probes))
+
+
+def influence_plan(system: CoupledSystem, g: np.ndarray, support_tolerance: float = 1e-9) -> InfluencePlan:
+    """The plan of the influence vectors ``g`` (:func:`influence_vectors`): a probe's extent is
+    where its line exceeds ``support_tolerance`` of its peak (under a modelled track, the whole
+    rail)."""
+    if is_wide(system.bridge):  # the loads ride a modelled track's rail, from its start to its end
+        carrier = system.bridge
+        extent = (float(carrier.elem_x0[0]), float(carrier.elem_x0[-1] + carrier.elem_length[-1]))
+        return InfluencePlan(carrier, g, ((*extent, tuple(range(g.shape[1]))),))
+    fe, lines = system.bridge.as_fe(g)
+    groups: dict[tuple[float, float], list[int]] = {}
+    for p in range(g.shape[1]):
+        extent = fe.influence_extent(lines[:, p], support_tolerance)
+        if extent[1] >= extent[0]:
+            groups.setdefault((max(extent[0], 0.0), min(extent[1], fe.length)), []).append(p)
+    return InfluencePlan(fe, lines, tuple((lo, hi, tuple(probes)) for (lo, hi), probes in groups.items()))
+
+
 def quasi_static_displacement(system: CoupledSystem, x_probes: np.ndarray, times: np.ndarray,
-                              support_tolerance: float = 1e-9, g: np.ndarray | None = None) -> np.ndarray:
+                              support_tolerance: float = 1e-9, g: np.ndarray | None = None,
+                              plan: InfluencePlan | None = None) -> np.ndarray:
     """Deflection (m) at each probe when every axle carries its static load with no inertia.
 
     Sum over axles of the influence line at the axle's position; axles where the probe's
     influence line is below ``support_tolerance`` of its peak are skipped. ``g`` passes the
-    probes' influence vectors when they are already known. Shape (n_t, n_probes).
+    probes' influence vectors when they are already known, ``plan`` their
+    :func:`influence_plan`. Shape (n_t, n_probes).
 
     The influence lines are evaluated on the FE beam (a modal bridge's as its modes' nodal
     values), probes that share an extent together, in chunks of axle positions; under a
     modelled track, on its rail (the loads spread through the track as in the crossing).
     """
-    g = influence_vectors(system, x_probes) if g is None else g
+    if plan is None:
+        plan = influence_plan(system, influence_vectors(system, x_probes) if g is None else g, support_tolerance)
     times = np.asarray(times, dtype=float)
     x = system.axle_positions(times)
     weight = -system.axle_static_load  # downward loads
-    out = np.zeros((len(times), g.shape[1]))
-    groups: dict[tuple[float, float], list[int]] = {}
-    carrier: Bridge
-    if is_wide(system.bridge):  # the loads ride a modelled track's rail, from its start to its end
-        carrier, lines_all = system.bridge, g
-        groups[(float(carrier.elem_x0[0]), float(carrier.elem_x0[-1] + carrier.elem_length[-1]))] = \
-            list(range(g.shape[1]))
-    else:
-        fe, lines_all = system.bridge.as_fe(g)
-        carrier = fe
-        for p in range(g.shape[1]):
-            extent = fe.influence_extent(lines_all[:, p], support_tolerance)
-            if extent[1] >= extent[0]:
-                groups.setdefault((max(extent[0], 0.0), min(extent[1], fe.length)), []).append(p)
-    for (x_lo, x_hi), probes in groups.items():
-        ti, ai = np.nonzero((x >= x_lo) & (x <= x_hi))
-        lines = lines_all[:, probes]
-        for start in range(0, len(ti), INFLUENCE_CHUNK):
-            t_chunk, a_chunk = ti[start:start + INFLUENCE_CHUNK], ai[start:start + INFLUENCE_CHUNK]
-            _, dofs, shape = carrier.coupling(x[t_chunk, a_chunk])
+    out = np.zeros((len(times), plan.lines.shape[1]))
+    # few positions (a search's step): the beam's shape rows at all of them at once, each
+    # group taking its own (the same values, in the same order, as a call of its own)
+    every = plan.carrier.coupling(x.ravel())[1:] if x.size <= INFLUENCE_CHUNK and len(plan.groups) > 1 else None
+    for x_lo, x_hi, probes in plan.groups:
+        lines = plan.lines[:, probes]
+        for t_chunk, a_chunk, dofs, shape in _loaded_positions(plan.carrier, x, (x >= x_lo) & (x <= x_hi), every):
             loaded = weight[a_chunk, None] * np.einsum("ik,ikp->ip", shape, lines[dofs])
             for j, p in enumerate(probes):
                 out[:, p] += np.bincount(t_chunk, weights=loaded[:, j], minlength=len(times))
     return out
 
 
-def golden_minima(f, lo: np.ndarray, hi: np.ndarray, tolerance: np.ndarray) -> np.ndarray:
-    """The minima of unimodal functions, function ``i`` on ``[lo_i, hi_i]``, by golden-section
-    searches to ``tolerance_i`` run side by side: ``f(t)`` takes one abscissa per function and
-    returns their values, so each iteration is one call (each search takes the steps it would
-    alone, to the bit, given the same values)."""
-    ratio = (np.sqrt(5.0) - 1.0) / 2.0
-    a, b = np.array(lo, dtype=float), np.array(hi, dtype=float)
-    tolerance = np.asarray(tolerance, dtype=float)
-    c, d = b - ratio * (b - a), a + ratio * (b - a)
-    fc, fd = f(c), f(d)
-    active = b - a > tolerance
-    while active.any():
-        left = active & (fc <= fd)  # the minimum is in [a, d]: d ← c, and a new c
-        right = active & ~(fc <= fd)  # in [c, b]: c ← d, and a new d
-        b = np.where(left, d, b)
-        d, fd = np.where(left, c, d), np.where(left, fc, fd)
-        a = np.where(right, c, a)
-        c, fc = np.where(right, d, c), np.where(right, fd, fc)
-        c = np.where(left, b - ratio * (b - a), c)
-        d = np.where(right, a + ratio * (b - a), d)
-        values = f(np.where(left, c, d))
-        fc, fd = np.where(left, values, fc), np.where(right, values, fd)
-        active = b - a > tolerance
-    return np.minimum(fc, fd)
+def _loaded_positions(carrier: Bridge, x: np.ndarray, inside: np.ndarray, every: tuple | None):
+    """The axle positions ``x`` (times, axles) ``inside``, in blocks of :data:`INFLUENCE_CHUNK`
+    in row order: time and axle indices, and the DOFs and shape rows the carrier couples them
+    to (taken from ``every``, the coupling of all of ``x``, where given)."""
+    if every is not None:
+        flat = np.flatnonzero(inside)
+        yield (*np.divmod(flat, x.shape[1]), every[0][flat], every[1][flat])
+        return
+    ti, ai = np.nonzero(inside)
+    for start in range(0, len(ti), INFLUENCE_CHUNK):
+        t_chunk, a_chunk = ti[start:start + INFLUENCE_CHUNK], ai[start:start + INFLUENCE_CHUNK]
+        _, dofs, shape = carrier.coupling(x[t_chunk, a_chunk])
+        yield t_chunk, a_chunk, dofs, shape
+
+
+def brent_minima(f, lo: np.ndarray, hi: np.ndarray, tolerance: np.ndarray, max_iterations: int = 500) -> np.ndarray:
+    """The minima of functions on ``[lo_i, hi_i]``, function ``i``'s to an abscissa within about
+    ``tolerance_i + √ε |t − lo_i|``, by Brent's method (parabolic steps where the function is
+    smooth, golden section otherwise: scipy's ``fminbound``) run side by side: ``f(t)`` takes one
+    abscissa per function and returns their values, so each iteration is one call. The abscissae
+    are measured from ``lo`` (the relative precision of a parabolic step is then that of the
+    interval, not of its position on the time axis)."""
+    golden = 0.5 * (3.0 - np.sqrt(5.0))
+    sqrt_eps = np.sqrt(np.finfo(float).eps)
+    origin = np.array(lo, dtype=float)
+    a, b = np.zeros_like(origin), np.array(hi, dtype=float) - origin
+    tolerance = np.broadcast_to(np.asarray(tolerance, dtype=float), a.shape)
+    best = a + golden * (b - a)  # the best abscissa so far, the second best and the one before
+    second, third = best.copy(), best.copy()
+    f_best = np.asarray(f(origin + best), dtype=float)
+    f_second, f_third = f_best.copy(), f_best.copy()
+    step, previous_step = np.zeros_like(a), np.zeros_like(a)
+
+    def unfinished(best, a, b):
+        tol1 = sqrt_eps * np.abs(best) + tolerance / 3.0
+        return np.abs(best - 0.5 * (a + b)) > 2.0 * tol1 - 0.5 * (b - a), tol1
+
+    active, tol1 = unfinished(best, a, b)
+    for _ in range(max_iterations):
+        if not active.any():
+            break
+        middle = 0.5 * (a + b)
+        r = (best - second) * (f_best - f_third)
+        q = (best - third) * (f_best - f_second)
+        p = (best - third) * q - (best - second) * r
+        q = 2.0 * (q - r)
+        p = np.where(q > 0.0, -p, p)
+        q = np.abs(q)
+        parabolic = ((np.abs(previous_step) > tol1) & (np.abs(p) < np.abs(0.5 * q * previous_step))
+                     & (p > q * (a - best)) & (p < q * (b - best)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fitted = np.where(parabolic, p / q, 0.0)
+        near_end = ((best + fitted - a) < 2.0 * tol1) | ((b - best - fitted) < 2.0 * tol1)
+        toward_middle = np.sign(middle - best) + ((middle - best) == 0)
+        fitted = np.where(near_end, tol1 * toward_middle, fitted)
+        section = np.where(best >= middle, a - best, b - best)
+        new_previous = np.where(parabolic, step, section)
+        new_step = np.where(parabolic, fitted, golden * section)
+        x = best + (np.sign(new_step) + (new_step == 0)) * np.maximum(np.abs(new_step), tol1)
+        x = np.where(active, x, best)
+        fx = np.asarray(f(origin + x), dtype=float)
+        better = active & (fx <= f_best)
+        worse = active & ~(fx <= f_best)
+        as_second = worse & ((fx <= f_second) | (second == best))
+        as_third = worse & ~as_second & ((fx <= f_third) | (third == best) | (third == second))
+        a, b = (np.where(better & (x >= best), best, np.where(worse & (x < best), x, a)),
+                np.where(better & (x < best), best, np.where(worse & (x >= best), x, b)))
+        third, f_third = (np.where(better | as_second, second, np.where(as_third, x, third)),
+                          np.where(better | as_second, f_second, np.where(as_third, fx, f_third)))
+        second, f_second = (np.where(better, best, np.where(as_second, x, second)),
+                            np.where(better, f_best, np.where(as_second, fx, f_second)))
+        best, f_best = np.where(better, x, best), np.where(better, fx, f_best)
+        step, previous_step = np.where(active, new_step, step), np.where(active, new_previous, previous_step)
+        still, tol1 = unfinished(best, a, b)
+        active = active & still
+    return f_best
 
 
 def quasi_static_extremes(system: CoupledSystem, x_probes: np.ndarray, times: np.ndarray,
@@ -259,29 +338,37 @@ def quasi_static_extremes(system: CoupledSystem, x_probes: np.ndarray, times: np
     if idx[-1] != len(times) - 1:
         idx = np.append(idx, len(times) - 1)
     x_probes = np.asarray(x_probes, dtype=float)
-    influence = influence_vectors(system, x_probes)
-    sampled = quasi_static_displacement(system, x_probes, times[idx], g=influence)
+    plan = influence_plan(system, influence_vectors(system, x_probes))
+    sampled = quasi_static_displacement(system, x_probes, times[idx], plan=plan)
     n_p = sampled.shape[1]
+    peaks = np.max(np.abs(sampled), axis=0)
     extremes = np.zeros((2, n_p))  # signed: the minimum of sign × deflection
     searches = []  # (extreme, probe, sign, lo, hi)
     for p in range(n_p):
-        g = influence[:, p:p + 1]
+        alone = plan.only(p)
         for e, (pick, sign) in enumerate(((np.argmin, 1.0), (np.argmax, -1.0))):
             j = idx[pick(sampled[:, p])]
             window = np.arange(max(0, j - stride), min(len(times), j + stride + 1))
-            fine = sign * quasi_static_displacement(system, x_probes[p:p + 1], times[window], g=g)[:, 0]
-            k = window[int(np.argmin(fine))]
+            fine = sign * quasi_static_displacement(system, x_probes[p:p + 1], times[window], plan=alone)[:, 0]
+            best = int(np.argmin(fine))
+            k = window[best]
             extremes[e, p] = float(fine.min())
             lo, hi = times[max(k - 1, 0)], times[min(k + 1, len(times) - 1)]
-            if hi > lo:
-                searches.append((e, p, sign, lo, hi))
+            # the steepest change beside the best step (per second); none: the deflection is
+            # flat there (no load within the probe's reach), the sampled value is the extreme
+            beside = fine[max(best - 1, 0):best + 2]
+            slope = float(np.max(np.abs(beside - fine[best]))) / float(times[1] - times[0]) if len(times) > 1 else 0.0
+            if hi > lo and slope > 0.0:
+                # to the abscissa that fixes the value to EXTREME_TOLERANCE of the probe's peak
+                tolerance = max(1e-9 * (hi - lo), EXTREME_TOLERANCE * peaks[p] / slope)
+                searches.append((e, p, sign, lo, hi, tolerance))
     if searches:
-        which, probes, signs, lo, hi = (np.array(column) for column in zip(*searches))
+        which, probes, signs, lo, hi, tolerance = (np.array(column) for column in zip(*searches))
         rows = np.arange(len(searches))
 
         def deflections(t: np.ndarray) -> np.ndarray:  # search i's sign × its probe's deflection at t_i
-            return signs * quasi_static_displacement(system, x_probes, t, g=influence)[rows, probes]
+            return signs * quasi_static_displacement(system, x_probes, t, plan=plan)[rows, probes]
 
-        found = golden_minima(deflections, lo, hi, 1e-9 * (hi - lo))
+        found = brent_minima(deflections, lo, hi, tolerance)
         np.minimum.at(extremes, (which, probes), found)
     return extremes[0], -extremes[1], times[idx], sampled

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import scipy.fft
 
 from tikwrc.base.files import atomic_write_text
 from tikwrc.base.tables import write_columns
@@ -42,6 +43,10 @@ FILTER_ORDER = 4
 acceleration_cutoff = en1990_max_frequency
 
 
+#: signals extended to at least this many samples are padded to a length the FFT is fast on
+FAST_TRANSFORM_LENGTH = 4096
+
+
 def lowpass(values: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     """Zero-phase 4th-order Butterworth low-pass along axis 0 (cutoff in Hz, dt in s).
 
@@ -49,8 +54,9 @@ def lowpass(values: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     ``|H(f)|² = 1 / (1 + (f/f_c)^8)``. The signal is extended at both ends by its mirror image
     (even reflection: odd reflection would pin the output to the raw end sample, noise and
     all) over six cutoff periods, the outer
-    half of each extension tapered to zero and followed by zeros, so that the transform's
-    periodic wrap joins zero to zero instead of ringing back into the signal. Returns the input
+    half of each extension tapered to zero and followed by zeros (a long signal's to a length the
+    transform is fast on), so that the transform's periodic wrap joins zero to zero instead of
+    ringing back into the signal. Returns the input
     unchanged when the cutoff is at or above the Nyquist frequency.
     """
     values = np.asarray(values, dtype=float)
@@ -69,9 +75,15 @@ def lowpass(values: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     tail = tail * taper[::-1].reshape(shape)
     zeros = np.zeros((pad,) + values.shape[1:])
     extended = np.concatenate([zeros, head, values, tail, zeros], axis=0)
-    f = np.fft.rfftfreq(len(extended), dt)
+    # a long signal: more zeros, to a length whose transform is fast (large prime factors cost
+    # 4x: 14,129 = 71 x 199 against 14,400); a short one's transform is cheap whatever its
+    # length, and more zeros would move its result (3e-8 on a 201-step run: the period changes)
+    length = len(extended)
+    if length >= FAST_TRANSFORM_LENGTH:
+        length = scipy.fft.next_fast_len(length, real=True)
+    f = np.fft.rfftfreq(length, dt)
     gain = 1.0 / (1.0 + (f / cutoff) ** (2 * FILTER_ORDER))
-    filtered = np.fft.irfft(np.fft.rfft(extended, axis=0) * gain.reshape(shape), n=len(extended), axis=0)
+    filtered = np.fft.irfft(np.fft.rfft(extended, n=length, axis=0) * gain.reshape(shape), n=length, axis=0)
     return filtered[2 * pad:2 * pad + n]
 
 

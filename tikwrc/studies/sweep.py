@@ -16,6 +16,7 @@ import json
 import logging
 import math
 import os
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,7 +26,7 @@ import numpy as np
 
 from tikwrc.base.errors import DivergedError, TikwrcError
 from tikwrc.base.files import atomic_write_text
-from tikwrc.base.forked import Forked
+from tikwrc.base.forked import Forked, fork_available
 from tikwrc.base.tables import numeric, read_rows, row_cells, write_table
 from tikwrc.config.frame_scenario import FrameScenario
 from tikwrc.models.standards import simply_supported_frequencies
@@ -60,6 +61,11 @@ PER_ROW_KEYS = ("speed", "solver.duration")
 #: speeds run together as one batch of the kernel (``tikwrc sweep --batch``): 1.6-1.8x one by
 #: one on 2 cores (scripts/bench_sweep.py; see the README's "Speed sweeps")
 DEFAULT_BATCH = 4
+#: a batch's summaries go to a forked child only where one of them takes this long (s): while a
+#: child runs, this process pays for every page it writes (copy on write), measured at 0.07 s
+#: while a batch of 4 speeds of ``montecarlo_fra`` was built beside a child, whose summaries
+#: (0.015 s each) it would have saved less than that
+FORK_MINIMUM_SECONDS = 0.05
 
 
 class SweepError(TikwrcError, ValueError):
@@ -312,21 +318,59 @@ def _run_task(task: Task) -> tuple[list[tuple[int, dict]], bool]:
     return _indexed(task[0], *run_speeds(*task[1:]))
 
 
+class _Summaries:
+    """A batch's summaries under way (:func:`_start_summaries`): those made here, and a forked
+    child's (the rest), if any."""
+
+    def __init__(self, here: list[dict], forked: Forked | None = None) -> None:
+        self.here, self.forked = here, forked
+
+    def result(self) -> list[dict]:
+        """Every pending speed's summary, in order."""
+        try:
+            return self.here + (self.forked.result() if self.forked is not None else [])
+        finally:
+            self.cancel()
+
+    def cancel(self) -> None:
+        if self.forked is not None:
+            self.forked.cancel()
+
+
+def _start_summaries(batch: SpeedBatch, last: bool) -> _Summaries:
+    """Begin ``batch``'s summaries: the first here, timed; the others in a forked child where it
+    took at least :data:`FORK_MINIMUM_SECONDS` (on the last batch, with nothing to overlap,
+    shared between the child and this process), else here."""
+    count = len(batch.pending())
+    started = time.perf_counter()
+    here = batch.summaries(slice(0, 1))
+    if count < 2 or time.perf_counter() - started < FORK_MINIMUM_SECONDS or not fork_available():
+        return _Summaries(here + batch.summaries(slice(1, None)))
+    split = (count + 1) // 2 if last else 1
+    summaries = _Summaries(here, Forked(batch.summaries, slice(split, None)))
+    try:
+        summaries.here += batch.summaries(slice(1, split))
+    except BaseException:
+        summaries.cancel()
+        raise
+    return summaries
+
+
 def _run_in_turn(tasks: Sequence[Task], keep_all: Callable[[list[tuple[int, dict]], bool], None]) -> None:
-    """The batches one after another in this process. Each batch's summaries (its quasi-static
-    references above all) are computed in a forked child (:class:`tikwrc.base.forked.Forked`)
-    while this process builds and runs the next batch, and the last batch's are shared between
-    a child and this process: so a batch's serial work takes the core its neighbour's serial
-    work leaves idle. Where nothing is forked, each batch's summaries are computed here in
-    turn. Ctrl-C, or an error, keeps the rows of the batch before the one it stopped."""
-    waiting: tuple[tuple[int, ...], SpeedBatch, Forked] | None = None
+    """The batches one after another in this process. Where a batch's summaries (its quasi-static
+    references above all) are slow enough to be worth a fork (:func:`_start_summaries`), all but
+    the first are computed in a forked child (:class:`tikwrc.base.forked.Forked`) while this
+    process builds and runs the next batch, and the last batch's are shared between a child and
+    this process: so a batch's serial work takes the core its neighbour's serial work leaves
+    idle. Ctrl-C, or an error, keeps the rows of the batch before the one it stopped."""
+    waiting: tuple[tuple[int, ...], SpeedBatch, _Summaries] | None = None
 
     def collect() -> None:
         nonlocal waiting
         if waiting is not None:
-            indices, batch, forked = waiting
+            indices, batch, summaries = waiting
             waiting = None
-            keep_all(*_indexed(indices, *batch.rows(forked.result())))
+            keep_all(*_indexed(indices, *batch.rows(summaries.result())))
 
     try:
         for n, task in enumerate(tasks):
@@ -336,19 +380,12 @@ def _run_in_turn(tasks: Sequence[Task], keep_all: Callable[[list[tuple[int, dict
                 collect()
                 raise
             collect()
-            if not batch.pending():
-                keep_all(*_indexed(indices, *batch.rows([])))
-            elif n < len(tasks) - 1 and not batch.interrupted:
-                waiting = (indices, batch, Forked(batch.summaries))
-            else:  # nothing follows: half the summaries here, half in a child
-                half = len(batch.pending()) // 2
-                forked = Forked(batch.summaries, slice(half, None))
-                try:
-                    here = batch.summaries(slice(0, half))
-                    summaries = here + forked.result()
-                finally:
-                    forked.cancel()
-                keep_all(*_indexed(indices, *batch.rows(summaries)))
+            last = n == len(tasks) - 1 or batch.interrupted
+            summaries = _start_summaries(batch, last)
+            if last:
+                keep_all(*_indexed(indices, *batch.rows(summaries.result())))
+            else:
+                waiting = (indices, batch, summaries)
     finally:
         if waiting is not None:
             waiting[2].cancel()
