@@ -58,7 +58,7 @@ FRAME_COLUMNS = ("speed", "speed_ratio", "midspan_displacement_min", "midspan_di
                  "body_roll_max_abs", "body_lateral_max_abs", "steps")
 #: the scenario keys a sweep sets per row: not part of its identity
 PER_ROW_KEYS = ("speed", "solver.duration")
-#: speeds run together as one batch of the kernel (``tikwrc sweep --batch``): 1.6-1.8x one by
+#: speeds run together as one batch of the kernel (``tikwrc sweep --batch``): about 1.8x one by
 #: one on 2 cores (scripts/bench_sweep.py; see the README's "Speed sweeps")
 DEFAULT_BATCH = 4
 #: a batch's summaries go to a forked child only where one of them takes this long (s): while a
