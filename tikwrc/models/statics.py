@@ -326,8 +326,9 @@ def quasi_static_extremes(system: CoupledSystem, x_probes: np.ndarray, times: np
                           stride: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Min and max over the run of the quasi-static probe deflections: sampled every ``stride``
     steps, refined over the steps around each extreme, then between those steps by a bounded
-    1-D minimisation (golden-section searches, every probe's and extreme's side by side; the
-    response is smooth in time), so the extreme does not depend on dt.
+    1-D minimisation (:func:`brent_minima`, every probe's and extreme's searches side by side;
+    the response is smooth in time; a search where the deflection is flat is not needed), so
+    the extreme does not depend on dt.
 
     Returns ``(minimum, maximum, sampled_times, sampled_values)`` with shapes (n_p,), (n_p,),
     (n_s,), (n_s, n_p).
@@ -343,7 +344,7 @@ def quasi_static_extremes(system: CoupledSystem, x_probes: np.ndarray, times: np
     n_p = sampled.shape[1]
     peaks = np.max(np.abs(sampled), axis=0)
     extremes = np.zeros((2, n_p))  # signed: the minimum of sign × deflection
-    searches = []  # (extreme, probe, sign, lo, hi)
+    searches = []  # (extreme, probe, sign, lo, hi, tolerance)
     for p in range(n_p):
         alone = plan.only(p)
         for e, (pick, sign) in enumerate(((np.argmin, 1.0), (np.argmax, -1.0))):

@@ -64,7 +64,7 @@ DEFAULT_BATCH = 4
 #: a batch's summaries go to a forked child only where one of them takes this long (s): while a
 #: child runs, this process pays for every page it writes (copy on write), measured at 0.07 s
 #: while a batch of 4 speeds of ``montecarlo_fra`` was built beside a child, whose summaries
-#: (0.015 s each) it would have saved less than that
+#: (0.02 s each) it would have saved less than that
 FORK_MINIMUM_SECONDS = 0.05
 
 
