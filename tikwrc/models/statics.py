@@ -343,6 +343,7 @@ def quasi_static_extremes(system: CoupledSystem, x_probes: np.ndarray, times: np
     sampled = quasi_static_displacement(system, x_probes, times[idx], plan=plan)
     n_p = sampled.shape[1]
     peaks = np.max(np.abs(sampled), axis=0)
+    dt = float(times[1] - times[0]) if len(times) > 1 else 0.0
     extremes = np.zeros((2, n_p))  # signed: the minimum of sign × deflection
     searches = []  # (extreme, probe, sign, lo, hi, tolerance)
     for p in range(n_p):
@@ -358,7 +359,7 @@ def quasi_static_extremes(system: CoupledSystem, x_probes: np.ndarray, times: np
             # the steepest change beside the best step (per second); none: the deflection is
             # flat there (no load within the probe's reach), the sampled value is the extreme
             beside = fine[max(best - 1, 0):best + 2]
-            slope = float(np.max(np.abs(beside - fine[best]))) / float(times[1] - times[0]) if len(times) > 1 else 0.0
+            slope = float(np.max(np.abs(beside - fine[best]))) / dt if dt > 0.0 else 0.0
             if hi > lo and slope > 0.0:
                 # to the abscissa that fixes the value to EXTREME_TOLERANCE of the probe's peak
                 tolerance = max(1e-9 * (hi - lo), EXTREME_TOLERANCE * peaks[p] / slope)
