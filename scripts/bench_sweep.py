@@ -5,28 +5,24 @@ batched in one kernel, and on 2 local processes, all in this run; and that all g
 
 Every configuration runs the same speeds into a folder of its own from a cold start of its own:
 the process pool's start-up (spawning, importing, loading the compiled kernels) is part of its
-time, as it is for a user. The configurations take turns, round after round (the machine's speed
-drifts); prints each one's median wall time, speeds/s and the ratio to one by one (issue 16's
-target for a batch of 4 on 2 cores: ≥ 1.8×).
+time, as it is for a user. The configurations take turns, round after round (:mod:`bench_turns`);
+prints each one's median wall time, speeds/s and the ratio to one by one (issue 16's target for a
+batch of 4 on 2 cores: ≥ 1.8×).
 """
 
 from __future__ import annotations
 
 import argparse
 import shutil
-import statistics
 import tempfile
-import time
 from pathlib import Path
 
-from bench_montecarlo import CONFIGURATIONS  # the same (label, workers, batch) as the Monte Carlo study's
+from bench_turns import take_turns
 
 from tikwrc import runtime
 from tikwrc.config.model import build
 from tikwrc.config.scenario import load_scenario, resolve_scenario
 from tikwrc.studies.sweep import SweepPlan, grid, run_sweep
-
-TARGET = 1.8
 
 
 def main() -> None:
@@ -47,28 +43,14 @@ def main() -> None:
     try:
         warm = SweepPlan(scenario=str(path), overrides=(), speeds=speeds[:2])
         run_sweep(warm, root / "warm", spans, batch=2, scenario=scenario)  # compile / load once
-        walls: dict[tuple[int, int], list[float]] = {(w, b): [] for _, w, b in CONFIGURATIONS}
-        reference, same = None, {key: True for key in walls}
-        for k in range(args.rounds):
-            for _, workers, batch in CONFIGURATIONS:
-                out = root / f"r{k}-w{workers}-b{batch}"
-                plan = SweepPlan(scenario=str(path), overrides=(), speeds=speeds)
-                started = time.perf_counter()
-                run_sweep(plan, out, spans, workers=workers, batch=batch, scenario=scenario)
-                walls[workers, batch].append(time.perf_counter() - started)
-                rows = (out / "sweep.csv").read_text()
-                reference = reference or rows
-                same[workers, batch] &= rows == reference
-        median = {key: statistics.median(values) for key, values in walls.items()}
-        base = median[1, 1]
-        print(f"{'configuration':28s} {'wall s':>8s} {'speeds/s':>9s} {'ratio':>6s}  same rows  (walls of each round)")
-        for label, workers, batch in CONFIGURATIONS:
-            wall = median[workers, batch]
-            print(f"{label:28s} {wall:8.2f} {len(speeds) / wall:9.3f} {base / wall:6.2f}  "
-                  f"{'yes' if same[workers, batch] else 'NO':9s}  ({', '.join(f'{w:.2f}' for w in walls[workers, batch])})")
-        ratio = base / median[1, 4]
-        print(f"target: a batch of 4 >= {TARGET:g}x one by one: {'met' if ratio >= TARGET else 'missed'} "
-              f"({ratio:.2f}x)")
+
+        def run(k: int, workers: int, batch: int) -> str:
+            out = root / f"r{k}-w{workers}-b{batch}"
+            plan = SweepPlan(scenario=str(path), overrides=(), speeds=speeds)
+            run_sweep(plan, out, spans, workers=workers, batch=batch, scenario=scenario)
+            return (out / "sweep.csv").read_text()
+
+        take_turns(run, args.rounds, len(speeds), "speeds")
     finally:
         shutil.rmtree(root, ignore_errors=True)
 
