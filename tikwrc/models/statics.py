@@ -46,15 +46,18 @@ class InitialState:
     in_contact: np.ndarray
 
 
-def _lift(system: CoupledSystem, u: np.ndarray) -> np.ndarray:
-    """Per-DOF upward shift (m) that puts each vehicle with an initial gap above its rail.
+def _lift(system: CoupledSystem, u: np.ndarray, rows: sp.csr_matrix) -> np.ndarray:
+    """Per-DOF upward shift (m) that puts each vehicle with an initial gap above its rail
+    (``rows``: the contact rows ``B`` at t = 0).
 
     The vehicle translates vertically (pitch unchanged, suspension still at its static
     deflection) until its most compressed wheel spring has extension ``gap``: the smallest
     clearance between a wheel's spring and the rail is the gap.
     """
     lift = np.zeros(system.n_dof)
-    ext = system.extensions(0.0, u)
+    if not np.any(system.gaps > 0.0):
+        return lift
+    ext = system.extensions(0.0, u, rows)
     for i, (v, gap) in enumerate(zip(system.vehicles, system.gaps)):
         if gap <= 0.0:
             continue
@@ -66,9 +69,12 @@ def _lift(system: CoupledSystem, u: np.ndarray) -> np.ndarray:
 
 
 def _static_solve(system: CoupledSystem, k: sp.csr_matrix, t: float, in_contact: np.ndarray,
-                  grounded_axles: np.ndarray) -> np.ndarray:
+                  grounded_axles: np.ndarray) -> tuple[np.ndarray, tuple[sp.csr_matrix, np.ndarray, np.ndarray],
+                                                       bool]:
     """Static displacement at time ``t`` with the wheels ``in_contact`` on the rail (beam or
-    rigid) and the ``grounded_axles`` on a rigid rail under them whatever the beam does.
+    rigid) and the ``grounded_axles`` on a rigid rail under them whatever the beam does; with
+    the last solve's :meth:`~tikwrc.models.system.CoupledSystem.contact_terms` ``(K_c, f_c, B)``
+    and whether they are the contact laws' own (linear springs, not a Hertz law's linearisation).
 
     A Hertz law is solved by Newton's method from the linear spring that carries the static
     load at the static compression (its tangent there), until the law's forces and the last
@@ -93,12 +99,12 @@ def _static_solve(system: CoupledSystem, k: sp.csr_matrix, t: float, in_contact:
         if not np.all(np.isfinite(u)):
             raise StaticError("no static equilibrium: a vehicle has no wheel in contact")
         if stiffness is None or shift is None:
-            return u
+            return u, (k_c, f_c, b), True
         ext = b @ u - system.rail_profile(t)
         linear_force = -stiffness * (ext - shift)
         law_force = spring_force(system.axle_law, system.axle_kh, ext)
         if np.all(np.abs(law_force - linear_force)[hertz & in_contact] <= NEWTON_TOLERANCE * scale[hertz & in_contact]):
-            return u
+            return u, (k_c, f_c, b), False
         stiffness, shift = linearise(system.axle_law, system.axle_kh, no_damper, ext)  # (linear springs: kH, 0)
     raise StaticError("the static Hertz contact did not converge")
 
@@ -118,9 +124,10 @@ def initial_state(system: CoupledSystem, max_passes: int = 50) -> InitialState:
     lifted_axle = np.isin(system.axle_vehicle, np.flatnonzero(system.gaps > 0.0)) & wheel
     in_contact = wheel & ~lifted_axle
     for _ in range(max_passes):
-        u = _static_solve(system, k, 0.0, in_contact, lifted_axle)
+        u, terms, linear = _static_solve(system, k, 0.0, in_contact, lifted_axle)
+        rows = terms[2]  # B at t = 0, whatever is in contact
         # 1e-12 m: a weightless vehicle (gravity off) rests at e = 0 with no force, still in contact
-        tension = in_contact & ~system.axle_massless & (system.extensions(0.0, u) > 1e-12)
+        tension = in_contact & ~system.axle_massless & (system.extensions(0.0, u, rows) > 1e-12)
         if not np.any(tension):
             break
         in_contact = in_contact & ~tension
@@ -135,24 +142,27 @@ def initial_state(system: CoupledSystem, max_passes: int = 50) -> InitialState:
         supports = np.concatenate([system.bridge.fe.support_x, system.bridge.span_starts, [system.bridge.length]])
         on_support = np.any(np.abs(system.axle_x0[:, None] - supports[None, :]) <= (speeds * delta)[:, None])
         ahead = 0.0 if on_support else delta
-        v = (_static_solve(system, k, ahead, in_contact, lifted_axle)
-             - _static_solve(system, k, -delta, in_contact, lifted_axle)) / (ahead + delta)
+        v = (_static_solve(system, k, ahead, in_contact, lifted_axle)[0]
+             - _static_solve(system, k, -delta, in_contact, lifted_axle)[0]) / (ahead + delta)
     v[:system.n_beam] = 0.0
-    lift = _lift(system, u)
+    lift = _lift(system, u, rows)
     v[lift != 0.0] = 0.0
     u = u + lift
     status = in_contact.copy()
-    a = initial_acceleration(system, m, k, c, u, v, status)
+    # the last static solve's contact terms are those of the status at t = 0 (they do not depend on u)
+    a = initial_acceleration(system, m, k, c, u, v, status, terms[:2] if linear else None)
     return InitialState(u=u, v=v, a=a, in_contact=status)
 
 
 def initial_acceleration(system: CoupledSystem, m: sp.csr_matrix, k: sp.csr_matrix, c: sp.csr_matrix,
-                         u: np.ndarray, v: np.ndarray, in_contact: np.ndarray) -> np.ndarray:
-    """``M a = F − K u − C v`` at t = 0 on the DOFs that have mass (zero on the others)."""
+                         u: np.ndarray, v: np.ndarray, in_contact: np.ndarray,
+                         contact: tuple[sp.csr_matrix, np.ndarray] | None = None) -> np.ndarray:
+    """``M a = F − K u − C v`` at t = 0 on the DOFs that have mass (zero on the others).
+    ``contact``: ``(K_c, f_c)`` of ``in_contact`` at t = 0 (linear laws), where already known."""
     if system.nonlinear_contact:
         residual = system.vehicle_loads() + system.contact_load(0.0, u, in_contact) - k @ u - c @ v
     else:
-        k_c, f_c, _ = system.contact_terms(0.0, in_contact)
+        k_c, f_c = system.contact_terms(0.0, in_contact)[:2] if contact is None else contact
         residual = system.vehicle_loads() + f_c - (k + k_c) @ u - c @ v
     has_mass = np.asarray(m.diagonal() > 0.0)
     a = np.zeros(system.n_dof)

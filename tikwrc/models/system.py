@@ -272,9 +272,10 @@ class CoupledSystem:
         force = np.where(self.is_wheel, self.spring_forces(ext, np.asarray(in_contact, dtype=bool)), 0.0)
         return f_moving + b.T @ force
 
-    def extensions(self, t: float, u: np.ndarray) -> np.ndarray:
-        """Spring extension ``e`` (m) of every axle for state ``u``; NaN for moving forces."""
-        _, _, b = self.contact_terms(t, np.zeros(self.n_axles, dtype=bool))
+    def extensions(self, t: float, u: np.ndarray, rows: sp.csr_matrix | None = None) -> np.ndarray:
+        """Spring extension ``e`` (m) of every axle for state ``u``; NaN for moving forces.
+        ``rows``: :meth:`contact_terms`' ``B`` at ``t``, where already known."""
+        b = self.contact_terms(t, np.zeros(self.n_axles, dtype=bool))[2] if rows is None else rows
         e = b @ u - self.rail_profile(t)
         return np.where(self.is_wheel, e, np.nan)
 
