@@ -132,6 +132,30 @@ def test_a_profile_on_a_grid_is_the_sum_of_its_terms():
     assert np.max(np.abs(df - profile.slope(x))) <= 1e-13 * np.max(np.abs(df))
 
 
+def test_profiles_drawn_side_by_side_are_those_drawn_one_after_another():
+    """A Monte Carlo batch draws its samples' profiles on threads (tikwrc.base.threads.side_by_side):
+    each is the same to the bit as drawn alone, in the samples' order, and the BLAS pin is
+    whole afterwards (one thread inside a block, the library's own count after it)."""
+    from threadpoolctl import threadpool_info
+
+    from tikwrc.base import threads
+
+    def draw(sample):
+        return random_profile(psd_model("fra-4"), seed=5, sample=sample).on_grid(-50.0, 1.0 / 24.0, 6_001)
+
+    before = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+    alone = [draw(k) for k in (3, 1, 2, 0)]
+    together = threads.side_by_side(draw, (3, 1, 2, 0), threads=2)
+    for (f, df), (g, dg) in zip(alone, together):
+        assert np.array_equal(f, g) and np.array_equal(df, dg)
+    assert threads._depth[0] == 0
+    assert [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"] == before
+    with threads.one_blas_thread():
+        inside = threads.side_by_side(lambda _: [lib["num_threads"] for lib in threadpool_info()
+                                                 if lib["user_api"] == "blas"], range(3), threads=2)
+    assert all(counts == [1] * len(before) for counts in inside)
+
+
 def test_measured_profile_from_csv(tmp_path):
     x = np.arange(0.0, 100.01, 0.25)
     f = 0.002 * np.sin(2 * np.pi * x / 8.0)

@@ -360,3 +360,13 @@ def requested_arch() -> str | None:
 def current_arch() -> str | None:
     """The backend in use, or None before :func:`init`."""
     return _state.get("arch")
+
+
+def host_threads() -> int:
+    """The CPU threads this process's work may use: Taichi's on the CPU backend (a worker's
+    share of the cores), the machine's cores otherwise."""
+    if _state.get("arch") == "x64" or _state.get("arch") == "arm64":
+        import taichi as ti
+
+        return max(1, int(ti.lang.impl.current_cfg().cpu_max_num_threads))
+    return max(1, os.cpu_count() or 1)

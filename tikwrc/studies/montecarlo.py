@@ -33,7 +33,7 @@ from tikwrc.base.errors import DivergedError, TikwrcError
 from tikwrc.base.files import atomic_write_text
 from tikwrc.base.statistics import CONFIDENCE, PERCENTILES, RESAMPLES, describe, proportion
 from tikwrc.base.tables import append_row, numeric, row_cells, write_table
-from tikwrc.base.threads import pinned
+from tikwrc.base.threads import pinned, side_by_side
 from tikwrc.output.outdir import output_folder
 from tikwrc.studies.batches import (
     CHECK,
@@ -129,10 +129,11 @@ def run_batch(model, seed: int, samples: Sequence[int]) -> list[dict]:
     """
     from tikwrc.config.model import sample_profile
     from tikwrc.output.results import static_extremes, summarize
-    from tikwrc.runtime import current_arch
+    from tikwrc.runtime import current_arch, host_threads
     from tikwrc.solve.driver import simulate
 
-    profiles = [sample_profile(model, k, seed) for k in samples]
+    # the draws (matrix products and sines over the rail's grid) side by side, on the kernel's cores
+    profiles = side_by_side(lambda k: sample_profile(model, k, seed), samples, host_threads())
     histories = simulate(model.system, model.settings, model.probes, profiles=profiles, parallel_samples=True)
     for k, history in zip(samples, histories):
         if history.diverged:
