@@ -95,3 +95,17 @@ def test_band_storage_round_trip():
     assert np.allclose(ke, ke.T) and np.allclose(element_mass(1.0, 0.5), element_mass(1.0, 0.5).T)
     assert np.allclose(ke @ np.array([1.0, 0.0, 1.0, 0.0]), 0.0)
     assert np.allclose(ke @ np.array([0.0, 1.0, 0.5, 1.0]), 0.0)
+
+
+def test_shape_rows_on_the_beam_are_those_of_shape_at():
+    """Beam.shape_on (the quasi-static sums' quick path for positions on the beam) gives
+    shape_at's elements and support-masked rows to the bit: inside elements, on their
+    boundaries, on the supports of three spans and at both ends."""
+    beam = build_beam([20.0, 25.0, 20.0], 2.87e9, 2.9, M41, 8)
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(0.0, beam.length, 500), beam.elem_x0, [20.0, 45.0, beam.length]])
+    elem, shape = beam.shape_on(x)
+    expected_elem, expected_shape = beam.shape_at(x)
+    assert np.array_equal(elem, expected_elem)
+    assert np.array_equal(shape, expected_shape)
+    assert np.count_nonzero(shape[np.isin(x, [0.0, 20.0, 45.0, beam.length])][:, [0, 2]]) == 0  # no deflection there

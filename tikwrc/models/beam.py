@@ -239,6 +239,21 @@ class Beam:
         dofs = self.elem_dof[np.maximum(elem, 0)][..., None] + np.arange(4)
         return elem, dofs, shape
 
+    def shape_on(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`shape_at` for positions ``x`` (m) on the beam, ``0 ≤ x ≤ length``: the same
+        element indices and shape rows, without the off-bridge masks (the quasi-static sums'
+        hot loop)."""
+        x = np.asarray(x, dtype=float)
+        elem = np.clip(np.searchsorted(self.elem_x0, x, side="right") - 1, 0, self.n_elements - 1)
+        length = self.elem_length[elem]
+        xi = np.clip(x - self.elem_x0[elem], 0.0, length)
+        shape = hermite_shape(xi, length)
+        free = self.free[self.element_dofs]
+        # the support masks where an element has a fixed DOF (elsewhere × 1 changes nothing)
+        fixed = (~np.all(free > 0.0, axis=1))[elem]
+        shape[fixed] *= free[elem[fixed]]
+        return elem, shape
+
     @property
     def element_dofs(self) -> np.ndarray:
         """(n_el, 4) each element's DOFs ``v1, θ1, v2, θ2``."""

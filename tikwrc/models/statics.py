@@ -15,7 +15,7 @@ import scipy.sparse.linalg as spla
 
 from tikwrc.base.errors import TikwrcError
 from tikwrc.base.registry import CONTACT_HERTZ
-from tikwrc.models.beam import band_to_sparse
+from tikwrc.models.beam import Beam, band_to_sparse
 from tikwrc.models.bridge import Bridge, is_wide
 from tikwrc.models.contact import linearise, spring_force
 from tikwrc.models.system import CoupledSystem
@@ -26,6 +26,9 @@ NEWTON_TOLERANCE = 1e-12
 NEWTON_MAX_ITERATIONS = 100
 #: axle positions per block of the quasi-static sums (bounds their temporary arrays)
 INFLUENCE_CHUNK = 50_000
+#: axle positions from which a quasi-static sum looks only at the times and elements each
+#: probe's extent reaches
+MANY_POSITIONS = 4096
 #: the quasi-static extremes' searches stop where the abscissa fixes the value to this fraction
 #: of the probe's peak deflection (the steepest change over a step beside the extreme bounding
 #: the slope), or to 1e-9 of the interval, whichever is coarser
@@ -245,28 +248,51 @@ def quasi_static_displacement(system: CoupledSystem, x_probes: np.ndarray, times
     # few positions (a search's step): the beam's shape rows at all of them at once, each
     # group taking its own (the same values, in the same order, as a call of its own)
     every = plan.carrier.coupling(x.ravel())[1:] if x.size <= INFLUENCE_CHUNK and len(plan.groups) > 1 else None
+    # many (a sampled crossing): each group's rows are those times when an axle is within its
+    # extent, an FE beam's lines taken by element (below that, these cost more than they save)
+    reach = (x.min(axis=1), x.max(axis=1)) if every is None and x.size >= MANY_POSITIONS else None
     for x_lo, x_hi, probes in plan.groups:
         lines = plan.lines[:, probes]
-        for t_chunk, a_chunk, dofs, shape in _loaded_positions(plan.carrier, x, (x >= x_lo) & (x <= x_hi), every):
-            loaded = weight[a_chunk, None] * np.einsum("ik,ikp->ip", shape, lines[dofs])
+        for t_chunk, a_chunk, weighed, shape in _loaded_positions(plan.carrier, x, x_lo, x_hi, lines, every, reach):
+            loaded = weight[a_chunk, None] * np.einsum("ik,ikp->ip", shape, weighed)
             for j, p in enumerate(probes):
                 out[:, p] += np.bincount(t_chunk, weights=loaded[:, j], minlength=len(times))
     return out
 
 
-def _loaded_positions(carrier: Bridge, x: np.ndarray, inside: np.ndarray, every: tuple | None):
-    """The axle positions ``x`` (times, axles) ``inside``, in blocks of :data:`INFLUENCE_CHUNK`
-    in row order: time and axle indices, and the DOFs and shape rows the carrier couples them
-    to (taken from ``every``, the coupling of all of ``x``, where given)."""
+def _loaded_positions(carrier: Bridge, x: np.ndarray, x_lo: float, x_hi: float, lines: np.ndarray,
+                      every: tuple | None, reach: tuple[np.ndarray, np.ndarray] | None):
+    """The axle positions ``x`` (times, axles) within ``[x_lo, x_hi]``, in blocks of
+    :data:`INFLUENCE_CHUNK` in row order: time and axle indices, the values of ``lines`` (DOFs,
+    probes) at the DOFs each couples to (…, 4, probes) and its shape rows on the carrier (taken
+    from ``every``, the coupling of all of ``x``, where given; ``reach``: each time's lowest and
+    highest position, which bounds the times looked at, where there are :data:`MANY_POSITIONS`)."""
     if every is not None:
-        flat = np.flatnonzero(inside)
-        yield (*np.divmod(flat, x.shape[1]), every[0][flat], every[1][flat])
+        flat = np.flatnonzero((x >= x_lo) & (x <= x_hi))
+        yield (*np.divmod(flat, x.shape[1]), lines[every[0][flat]], every[1][flat])
         return
-    ti, ai = np.nonzero(inside)
-    for start in range(0, len(ti), INFLUENCE_CHUNK):
-        t_chunk, a_chunk = ti[start:start + INFLUENCE_CHUNK], ai[start:start + INFLUENCE_CHUNK]
-        _, dofs, shape = carrier.coupling(x[t_chunk, a_chunk])
-        yield t_chunk, a_chunk, dofs, shape
+    first = 0
+    if reach is not None:
+        reached = np.flatnonzero((reach[1] >= x_lo) & (reach[0] <= x_hi))
+        if not len(reached):
+            return
+        first = int(reached[0])
+        x = x[first:int(reached[-1]) + 1]
+    flat = np.flatnonzero((x >= x_lo) & (x <= x_hi))
+    # on an FE beam: the lines by element (the same values as by DOF), the shape rows quicker
+    beam = carrier if (reach is not None and isinstance(carrier, Beam)
+                       and x_lo >= 0.0 and x_hi <= carrier.length) else None
+    by_element = None if beam is None else lines[beam.element_dofs]
+    for start in range(0, len(flat), INFLUENCE_CHUNK):
+        chunk = flat[start:start + INFLUENCE_CHUNK]
+        t_chunk, a_chunk = np.divmod(chunk, x.shape[1])
+        positions = x.reshape(-1)[chunk]
+        if beam is not None and by_element is not None:
+            elem, shape = beam.shape_on(positions)
+            yield t_chunk + first, a_chunk, by_element[elem], shape
+        else:
+            _, dofs, shape = carrier.coupling(positions)
+            yield t_chunk + first, a_chunk, lines[dofs], shape
 
 
 def brent_minima(f, lo: np.ndarray, hi: np.ndarray, tolerance: np.ndarray, max_iterations: int = 500) -> np.ndarray:
