@@ -18,7 +18,6 @@ import contextlib
 import functools
 import threading
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
 
 F = TypeVar("F", bound=Callable)
@@ -83,5 +82,7 @@ def side_by_side(function: Callable[[T], R], items: Sequence[T], threads: int) -
     with one_blas_thread():
         if threads <= 1 or len(items) <= 1:
             return [function(item) for item in items]
+        from concurrent.futures import ThreadPoolExecutor
+
         with ThreadPoolExecutor(max_workers=min(threads, len(items))) as pool:
             return list(pool.map(function, items))
