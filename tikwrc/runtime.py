@@ -28,6 +28,8 @@ _exit_lock: list = []
 _exit_hooks: list = []
 
 ARCHES = BACKENDS.names
+#: the backends whose kernels run in this process's memory, on its CPU threads
+HOST_ARCHES = ("x64", "arm64")
 #: the offline cache's size before Taichi cleans it (see :func:`init`)
 OFFLINE_CACHE_BYTES = 1 << 30
 
@@ -365,7 +367,7 @@ def current_arch() -> str | None:
 def host_threads() -> int:
     """The CPU threads this process's work may use: Taichi's on the CPU backend (a worker's
     share of the cores), the machine's cores otherwise."""
-    if _state.get("arch") == "x64" or _state.get("arch") == "arm64":
+    if _state.get("arch") in HOST_ARCHES:
         import taichi as ti
 
         return max(1, int(ti.lang.impl.current_cfg().cpu_max_num_threads))

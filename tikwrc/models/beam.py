@@ -214,10 +214,14 @@ class Beam:
         """
         x = np.asarray(x, dtype=float)
         on = (x >= 0.0) & (x <= self.length)
-        elem = np.searchsorted(self.elem_x0, x, side="right") - 1
-        elem = np.clip(elem, 0, self.n_elements - 1)
-        xi = np.clip(x - self.elem_x0[elem], 0.0, self.elem_length[elem])
+        elem, xi = self._nearest_element(x)
         return np.where(on, elem, -1), np.where(on, xi, 0.0), on
+
+    def _nearest_element(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The element at or nearest each position ``x`` (m) and the local coordinate ξ (m)
+        clipped to it."""
+        elem = np.clip(np.searchsorted(self.elem_x0, x, side="right") - 1, 0, self.n_elements - 1)
+        return elem, np.clip(x - self.elem_x0[elem], 0.0, self.elem_length[elem])
 
     def shape_at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Element index and support-masked shape row ``N`` (…, 4) at positions ``x``.
@@ -243,11 +247,8 @@ class Beam:
         """:meth:`shape_at` for positions ``x`` (m) on the beam, ``0 ≤ x ≤ length``: the same
         element indices and shape rows, without the off-bridge masks (the quasi-static sums'
         hot loop)."""
-        x = np.asarray(x, dtype=float)
-        elem = np.clip(np.searchsorted(self.elem_x0, x, side="right") - 1, 0, self.n_elements - 1)
-        length = self.elem_length[elem]
-        xi = np.clip(x - self.elem_x0[elem], 0.0, length)
-        shape = hermite_shape(xi, length)
+        elem, xi = self._nearest_element(np.asarray(x, dtype=float))
+        shape = hermite_shape(xi, self.elem_length[elem])
         free = self.free[self.element_dofs]
         # the support masks where an element has a fixed DOF (elsewhere × 1 changes nothing)
         fixed = (~np.all(free > 0.0, axis=1))[elem]

@@ -72,12 +72,11 @@ def _lift(system: CoupledSystem, u: np.ndarray, rows: sp.csr_matrix) -> np.ndarr
 
 
 def _static_solve(system: CoupledSystem, k: sp.csr_matrix, t: float, in_contact: np.ndarray,
-                  grounded_axles: np.ndarray) -> tuple[np.ndarray, tuple[sp.csr_matrix, np.ndarray, np.ndarray],
-                                                       bool]:
+                  grounded_axles: np.ndarray) -> tuple[np.ndarray, tuple[sp.csr_matrix, np.ndarray, np.ndarray]]:
     """Static displacement at time ``t`` with the wheels ``in_contact`` on the rail (beam or
     rigid) and the ``grounded_axles`` on a rigid rail under them whatever the beam does; with
     the last solve's :meth:`~tikwrc.models.system.CoupledSystem.contact_terms` ``(K_c, f_c, B)``
-    and whether they are the contact laws' own (linear springs, not a Hertz law's linearisation).
+    (a Hertz law's: those of its last linearisation).
 
     A Hertz law is solved by Newton's method from the linear spring that carries the static
     load at the static compression (its tangent there), until the law's forces and the last
@@ -102,12 +101,12 @@ def _static_solve(system: CoupledSystem, k: sp.csr_matrix, t: float, in_contact:
         if not np.all(np.isfinite(u)):
             raise StaticError("no static equilibrium: a vehicle has no wheel in contact")
         if stiffness is None or shift is None:
-            return u, (k_c, f_c, b), True
+            return u, (k_c, f_c, b)
         ext = b @ u - system.rail_profile(t)
         linear_force = -stiffness * (ext - shift)
         law_force = spring_force(system.axle_law, system.axle_kh, ext)
         if np.all(np.abs(law_force - linear_force)[hertz & in_contact] <= NEWTON_TOLERANCE * scale[hertz & in_contact]):
-            return u, (k_c, f_c, b), False
+            return u, (k_c, f_c, b)
         stiffness, shift = linearise(system.axle_law, system.axle_kh, no_damper, ext)  # (linear springs: kH, 0)
     raise StaticError("the static Hertz contact did not converge")
 
@@ -127,7 +126,7 @@ def initial_state(system: CoupledSystem, max_passes: int = 50) -> InitialState:
     lifted_axle = np.isin(system.axle_vehicle, np.flatnonzero(system.gaps > 0.0)) & wheel
     in_contact = wheel & ~lifted_axle
     for _ in range(max_passes):
-        u, terms, linear = _static_solve(system, k, 0.0, in_contact, lifted_axle)
+        u, terms = _static_solve(system, k, 0.0, in_contact, lifted_axle)
         rows = terms[2]  # B at t = 0, whatever is in contact
         # 1e-12 m: a weightless vehicle (gravity off) rests at e = 0 with no force, still in contact
         tension = in_contact & ~system.axle_massless & (system.extensions(0.0, u, rows) > 1e-12)
@@ -152,8 +151,9 @@ def initial_state(system: CoupledSystem, max_passes: int = 50) -> InitialState:
     v[lift != 0.0] = 0.0
     u = u + lift
     status = in_contact.copy()
-    # the last static solve's contact terms are those of the status at t = 0 (they do not depend on u)
-    a = initial_acceleration(system, m, k, c, u, v, status, terms[:2] if linear else None)
+    # the last static solve's contact terms are those of the status at t = 0 (they do not depend
+    # on u); with linear laws, the laws' own
+    a = initial_acceleration(system, m, k, c, u, v, status, terms[:2])
     return InitialState(u=u, v=v, a=a, in_contact=status)
 
 
@@ -161,7 +161,8 @@ def initial_acceleration(system: CoupledSystem, m: sp.csr_matrix, k: sp.csr_matr
                          u: np.ndarray, v: np.ndarray, in_contact: np.ndarray,
                          contact: tuple[sp.csr_matrix, np.ndarray] | None = None) -> np.ndarray:
     """``M a = F − K u − C v`` at t = 0 on the DOFs that have mass (zero on the others).
-    ``contact``: ``(K_c, f_c)`` of ``in_contact`` at t = 0 (linear laws), where already known."""
+    ``contact``: ``(K_c, f_c)`` of ``in_contact`` at t = 0, where already known (read with
+    linear laws only: a Hertz law's forces come from the law)."""
     if system.nonlinear_contact:
         residual = system.vehicle_loads() + system.contact_load(0.0, u, in_contact) - k @ u - c @ v
     else:

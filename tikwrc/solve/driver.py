@@ -25,15 +25,13 @@ from tikwrc.models.modal import is_modal
 from tikwrc.models.settings import ProgressCallback, SolverSettings
 from tikwrc.models.statics import InitialState, initial_state
 from tikwrc.models.system import CoupledSystem
+from tikwrc.runtime import HOST_ARCHES
 from tikwrc.solve.guards import EquilibriumCheck, response_bound
 from tikwrc.solve.packing import build_arrays, kernel_preconditioner
 from tikwrc.solve.recording import History, HistorySpool, Probes, Recorder, history_fields, stack_history
 
 _log = logging.getLogger(__name__)
 
-
-#: the backends whose kernels run in this process's memory
-HOST_ARCHES = ("x64", "arm64")
 
 
 class KernelArrays:
